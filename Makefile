@@ -1,0 +1,34 @@
+# The two Quickstart commands: `make demo` (the main job) and `make test` (the suite).
+# Both build ./.venv first.  TORCH pins the CPU build of torch that lies on this
+# project's machines (pip finds it on disk); elsewhere run `make TORCH=torch ...`
+# or pick the build you want.  The package itself depends on plain `torch`.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+TORCH ?= torch==2.13.0
+
+.PHONY: install demo test bench lint clean
+
+install: $(VENV)/.installed
+
+$(VENV)/.installed: pyproject.toml Makefile
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet "$(TORCH)"
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $@
+
+demo: install
+	$(BIN)/locfac envs tour --out tour
+
+test: install
+	$(BIN)/python -m pytest -q
+
+bench: install
+	$(BIN)/python -m benchmarks.env_throughput
+
+lint: install
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) tour

@@ -1,0 +1,53 @@
+"""Building frozen config dataclasses from user overrides, with one clear error per mistake.
+
+Every config in the project is a frozen dataclass whose defaults are the paper's
+settings; users only override fields.  The helpers here turn a mapping of overrides
+into a validated config and give the field checks each ``validate()`` is made of.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+from locfacmac.errors import InvalidInput
+
+C = TypeVar("C")
+
+
+def config_from_overrides(cls: type[C], overrides: Mapping[str, Any], owner: str) -> C:
+    """``cls(**overrides)`` after checking every key is a field; then ``validate()``.
+
+    ``owner`` names the thing being configured in error messages (``"hallway"``).
+    """
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(overrides) - set(names))
+    if unknown:
+        raise InvalidInput(f"{owner}: unknown setting {unknown[0]!r}; valid settings are {', '.join(names)}")
+    config = cls(**overrides)
+    config.validate()
+    return config
+
+
+def positive_int(owner: str, key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+        raise InvalidInput(f"{owner}: {key} must be a positive integer, got {value!r}")
+    return value
+
+
+def positive_float(owner: str, key: str, value: Any) -> float:
+    if not is_real(value) or not value > 0 or not math.isfinite(value):
+        raise InvalidInput(f"{owner}: {key} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def nonnegative_float(owner: str, key: str, value: Any) -> float:
+    if not is_real(value) or not value >= 0 or not math.isfinite(value):
+        raise InvalidInput(f"{owner}: {key} must be a non-negative number, got {value!r}")
+    return float(value)
+
+
+def is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)

@@ -1,0 +1,194 @@
+"""The vectorised multi-agent environment contract every environment implements.
+
+An environment holds ``B`` independent copies of one task as torch tensors and steps
+all of them in one call.  Subclasses write the dynamics for the whole batch
+(:meth:`VecEnv._advance`), how to draw fresh episodes for some copies
+(:meth:`VecEnv._reset_copies`) and what agents see; this class owns episode clocks,
+truncation at ``episode_limit``, the autoreset modes and the random generator.
+
+Autoreset modes, named as in Gymnasium's vector API (``gymnasium.vector.AutoresetMode``):
+
+``next_step`` (default)
+    The step that ends a copy's episode returns its last observation with
+    ``terminated`` or ``truncated`` set.  The *next* call to :meth:`step` ignores that
+    copy's actions, starts a new episode and returns its first observation with reward
+    0 and both flags False.
+``same_step``
+    The step that ends a copy's episode already returns the first observation of the
+    next episode; the last observation and state of the ended episode are in
+    ``info["final_obs"]`` and ``info["final_state"]`` (rows of copies that did not end
+    are the current observation), ``info["final_mask"]`` tells which copies ended.
+``disabled``
+    Ended copies stay ended until :meth:`reset`: they do not move, earn reward 0 and
+    repeat their final ``terminated``/``truncated`` flags.  This is what episode
+    collectors use to run ``B`` whole episodes side by side.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+import networkx as nx
+import numpy as np
+import torch
+from torch import Tensor
+
+from locfacmac.errors import InvalidInput
+
+AUTORESET_MODES = ("next_step", "same_step", "disabled")
+
+
+class VecEnv(ABC):
+    """``B`` copies of an ``n_agents`` task, stepped together (see the module docstring)."""
+
+    name: ClassVar[str]
+    n_agents: int
+    n_actions: int
+    obs_dim: int
+    state_dim: int
+    episode_limit: int
+
+    def __init__(
+        self,
+        num_envs: int,
+        seed: int,
+        device: str | torch.device = "cpu",
+        autoreset_mode: str = "next_step",
+    ) -> None:
+        if autoreset_mode not in AUTORESET_MODES:
+            raise InvalidInput(
+                f"autoreset_mode must be one of {', '.join(AUTORESET_MODES)}, got {autoreset_mode!r}"
+            )
+        self.num_envs = num_envs
+        self.device = torch.device(device)
+        self.autoreset_mode = autoreset_mode
+        self.generator = torch.Generator(self.device)
+        self.generator.manual_seed(seed)
+        B = num_envs
+        self.t = torch.zeros(B, dtype=torch.long, device=self.device)  # [B] steps taken
+        self._ended = torch.zeros(B, dtype=torch.bool, device=self.device)  # [B]
+        self._last_terminated = torch.zeros(B, dtype=torch.bool, device=self.device)
+        self._last_truncated = torch.zeros(B, dtype=torch.bool, device=self.device)
+        self._all = torch.ones(B, dtype=torch.bool, device=self.device)
+
+    # ----------------------------------------------------------------- subclass API
+    @abstractmethod
+    def _reset_copies(self, mask: Tensor) -> None:
+        """Draw a fresh episode for the copies where ``mask`` ([B] bool) is True."""
+
+    @abstractmethod
+    def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
+        """Move the copies where ``live`` ([B] bool) is True one step under ``actions``.
+
+        Copies that are not live must not change.  Returns the local rewards
+        ``[B, N]`` (zero for copies that are not live) and ``terminated`` ``[B]``.
+        """
+
+    @abstractmethod
+    def observe(self) -> Tensor:
+        """Per-agent observations ``[B, N, obs_dim]`` (float32)."""
+
+    @abstractmethod
+    def _state_from(self, obs: Tensor) -> Tensor:
+        """The global state ``[B, state_dim]`` given ``obs`` just computed by :meth:`observe`.
+
+        Environments whose state is the observations side by side reuse ``obs``.
+        """
+
+    @abstractmethod
+    def true_graph(self) -> nx.Graph:
+        """The dependency graph the task is built on; nodes are agent indices."""
+
+    @abstractmethod
+    def render_frame(self, index: int = 0) -> np.ndarray:
+        """An RGB picture ``[H, W, 3]`` (uint8) of copy ``index``."""
+
+    @property
+    @abstractmethod
+    def physics_state(self) -> Tensor:
+        """The physical state, settable, so dynamics can be checked by hand."""
+
+    # ----------------------------------------------------------------- public API
+    def global_state(self) -> Tensor:
+        """The global state ``[B, state_dim]`` (float32) a centralised critic sees."""
+        return self._state_from(self.observe())
+
+    def _observe_all(self) -> tuple[Tensor, Tensor]:
+        obs = self.observe()
+        return obs, self._state_from(obs)
+
+    def reset(self, seed: int | None = None) -> tuple[Tensor, Tensor]:
+        """Start a new episode in every copy: ``(obs [B,N,obs_dim], state [B,state_dim])``."""
+        if seed is not None:
+            self.generator.manual_seed(seed)
+        self._reset_copies(self._all)
+        self.t.zero_()
+        self._ended.zero_()
+        self._last_terminated.zero_()
+        self._last_truncated.zero_()
+        return self._observe_all()
+
+    def step(self, actions: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, dict[str, Any]]:
+        """Step every copy: ``(obs, state, rewards [B,N], terminated [B], truncated [B], info)``.
+
+        ``rewards`` are the local per-agent rewards; ``rewards.sum(-1)`` is the global
+        reward.  What happens to copies whose episode ended is set by ``autoreset_mode``.
+        """
+        self._check_actions(actions)
+        info: dict[str, Any] = {}
+        if self.autoreset_mode == "next_step":
+            pending = self._ended.clone()
+            live = ~pending
+            rewards, terminated = self._advance(actions, live)
+            terminated = terminated & live
+            self.t += live
+            truncated = (self.t >= self.episode_limit) & ~terminated & live
+            if bool(pending.any()):
+                self._reset_copies(pending)
+                self.t.masked_fill_(pending, 0)
+            self._ended = terminated | truncated
+        elif self.autoreset_mode == "same_step":
+            rewards, terminated = self._advance(actions, self._all)
+            self.t += 1
+            truncated = (self.t >= self.episode_limit) & ~terminated
+            ended = terminated | truncated
+            if bool(ended.any()):
+                info["final_obs"], info["final_state"] = self._observe_all()
+                info["final_mask"] = ended
+                self._reset_copies(ended)
+                self.t.masked_fill_(ended, 0)
+        else:
+            live = ~self._ended
+            rewards, terminated = self._advance(actions, live)
+            self.t += live
+            terminated = torch.where(live, terminated, self._last_terminated)
+            truncated = torch.where(live, (self.t >= self.episode_limit) & ~terminated, self._last_truncated)
+            self._last_terminated, self._last_truncated = terminated, truncated
+            self._ended = terminated | truncated
+        obs, state = self._observe_all()
+        return obs, state, rewards, terminated, truncated, info
+
+    def random_actions(self, generator: torch.Generator | None = None) -> Tensor:
+        """Uniform random actions ``[B, N]`` (int64) from ``generator`` (default: the env's)."""
+        return torch.randint(
+            0,
+            self.n_actions,
+            (self.num_envs, self.n_agents),
+            generator=generator or self.generator,
+            device=self.device,
+        )
+
+    def _check_actions(self, actions: Tensor) -> None:
+        expected = (self.num_envs, self.n_agents)
+        if tuple(actions.shape) != expected or actions.dtype != torch.long:
+            raise InvalidInput(
+                f"{self.name}: actions must be an int64 tensor of shape {list(expected)}, "
+                f"got {actions.dtype} {list(actions.shape)}"
+            )
+        low, high = torch.aminmax(actions)
+        if int(low) < 0 or int(high) >= self.n_actions:
+            raise InvalidInput(
+                f"{self.name}: actions must lie in 0..{self.n_actions - 1}, "
+                f"got values in {int(low)}..{int(high)}"
+            )

@@ -1,0 +1,203 @@
+"""Coupled multi-cart-pole (paper Section V-A-2, after LOMAQ), vectorised over copies.
+
+``N`` carts share one track.  ``x`` is the absolute track position: cart i rests at
+``i * spacing``; neighbouring carts are joined by springs of stiffness ``spring_k`` and
+rest length ``spacing``, and the end carts are tied by the same springs to walls at
+``-spacing`` and ``N * spacing``.  Each cart carries a classic cart-pole (gravity 9.8,
+cart mass 1.0, pole mass 0.1, half-length 0.5, push of +-10 N, dt 0.02, explicit
+Euler as in Gymnasium's CartPole).  Action 0 pushes left, 1 pushes right.
+
+All carts move at once: every spring force comes from the positions before the step
+(LOMAQ's code steps carts left to right, so a cart's left spring sees its neighbour's
+new position; that asymmetry is deliberately not copied).
+
+A cart fails when its pole leans beyond 12 degrees or it leaves the open interval
+``(-spacing, N * spacing)``.  A failed cart stops where it is (velocities zeroed) and
+stays there as a fixed anchor for its neighbours' springs.  Each cart earns +1 for
+every step after which its pole is still up.  The episode terminates when every cart
+has failed and is truncated at ``episode_limit``.
+
+Observation of cart i: displacement from its rest position, cart velocity, pole angle,
+pole angular velocity, and a 0/1 "pole up" flag; the global state is all of them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+import torch
+from matplotlib.patches import Rectangle
+from torch import Tensor
+
+from locfacmac.configs import nonnegative_float, positive_float, positive_int
+from locfacmac.envs.base import VecEnv
+from locfacmac.envs.drawing import colour, figure_to_array, new_figure
+from locfacmac.errors import InvalidInput
+
+GRAVITY = 9.8
+CART_MASS = 1.0
+POLE_MASS = 0.1
+TOTAL_MASS = CART_MASS + POLE_MASS
+HALF_LENGTH = 0.5
+POLE_MASS_LENGTH = POLE_MASS * HALF_LENGTH
+FORCE = 10.0
+DT = 0.02
+THETA_LIMIT = 12 * 2 * math.pi / 360
+INIT_NOISE = 0.05
+
+
+@dataclass(frozen=True)
+class MultiCartPoleConfig:
+    """Coupled cart-poles.  Defaults: 6 carts, k = 10, spacing 1.0, 300 steps."""
+
+    n_agents: int = 6
+    spring_k: float = 10.0
+    spacing: float = 1.0
+    episode_limit: int = 300
+
+    def validate(self) -> None:
+        owner = "multi_cartpole"
+        positive_int(owner, "n_agents", self.n_agents)
+        nonnegative_float(owner, "spring_k", self.spring_k)
+        positive_float(owner, "spacing", self.spacing)
+        positive_int(owner, "episode_limit", self.episode_limit)
+
+
+def cartpole_accelerations(force: Tensor, theta: Tensor, theta_dot: Tensor) -> tuple[Tensor, Tensor]:
+    """Cart and pole accelerations of the classic cart-pole under a horizontal ``force``.
+
+    The equations of Barto, Sutton and Anderson (1983) as Gymnasium's CartPole writes them.
+    """
+    cos, sin = torch.cos(theta), torch.sin(theta)
+    temp = (force + POLE_MASS_LENGTH * theta_dot**2 * sin) / TOTAL_MASS
+    theta_acc = (GRAVITY * sin - cos * temp) / (HALF_LENGTH * (4.0 / 3.0 - POLE_MASS * cos**2 / TOTAL_MASS))
+    x_acc = temp - POLE_MASS_LENGTH * theta_acc * cos / TOTAL_MASS
+    return x_acc, theta_acc
+
+
+def spring_laplacian(n: int) -> Tensor:
+    """Laplacian ``[n, n]`` of the spring chain wall-0-1-...-(n-1)-wall (walls are not nodes)."""
+    lap = 2 * torch.eye(n) - torch.diag(torch.ones(n - 1), 1) - torch.diag(torch.ones(n - 1), -1)
+    return lap
+
+
+class MultiCartPole(VecEnv):
+    """Coupled cart-poles over ``num_envs`` copies (see the module docstring)."""
+
+    name = "multi_cartpole"
+    n_actions = 2
+
+    def __init__(self, config: MultiCartPoleConfig, num_envs: int, seed: int, **kwargs) -> None:
+        super().__init__(num_envs, seed, **kwargs)
+        self.config = config
+        N = self.n_agents = config.n_agents
+        self.episode_limit = config.episode_limit
+        self.obs_dim = 5
+        self.state_dim = N * self.obs_dim
+        dev = self.device
+        self.spacing = config.spacing
+        self.rest = torch.arange(N, device=dev, dtype=torch.float32) * config.spacing  # [N]
+        self.stiffness = config.spring_k * spring_laplacian(N).to(dev)  # [N, N]
+        self._s = torch.zeros(4, num_envs, N, device=dev)  # [4, B, N]: x, x_dot, theta, theta_dot
+        self.alive = torch.ones(num_envs, N, dtype=torch.bool, device=dev)  # [B, N]
+
+    @property
+    def physics_state(self) -> Tensor:
+        """``[B, N, 4]``: x (absolute track position), x_dot, theta, theta_dot.
+
+        A live view: writing into it changes the environment.
+        """
+        return self._s.permute(1, 2, 0)
+
+    @physics_state.setter
+    def physics_state(self, value: Tensor) -> None:
+        value = torch.as_tensor(value, dtype=torch.float32, device=self.device)
+        if tuple(value.shape) != (self.num_envs, self.n_agents, 4):
+            raise InvalidInput(
+                f"multi_cartpole: physics_state must have shape {[self.num_envs, self.n_agents, 4]}"
+            )
+        self._s = value.permute(2, 0, 1).contiguous()
+
+    def spring_forces(self, x: Tensor) -> Tensor:
+        """Net spring force on every cart ``[B, N]`` from positions ``x`` ``[B, N]``.
+
+        Hooke's law for the chain wall-cart-...-cart-wall with rest length ``spacing``:
+        ``F = -k L (x - rest)`` with ``L`` the chain's Laplacian (the walls sit at their
+        carts' rest offsets, so they add no constant term).
+        """
+        return -(x - self.rest) @ self.stiffness
+
+    def _reset_copies(self, mask: Tensor) -> None:
+        rows = mask.nonzero().squeeze(1)  # only the copies that restart draw numbers
+        noise = torch.rand(4, len(rows), self.n_agents, generator=self.generator, device=self.device)
+        fresh = (2 * noise - 1) * INIT_NOISE  # [4, R, N] uniform in +-0.05
+        fresh[0] += self.rest
+        self._s[:, rows] = fresh
+        self.alive[rows] = True
+
+    def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
+        x, x_dot, theta, theta_dot = self._s
+        push = (2 * actions - 1).float() * FORCE  # [B, N]
+        x_acc, theta_acc = cartpole_accelerations(push + self.spring_forces(x), theta, theta_dot)
+        new_x, new_theta = x + DT * x_dot, theta + DT * theta_dot
+        off_track = (new_x <= -self.spacing) | (new_x >= self.n_agents * self.spacing)
+        moving = self.alive & live[:, None]  # [B, N]
+        failed = moving & ((new_theta.abs() > THETA_LIMIT) | off_track)
+        # Blends by multiplying with 0/1 masks: exact, and far cheaper than torch.where here.
+        m, keep = moving.float(), (~moving).float()
+        spin = (moving & ~failed).float()  # a failing cart stops: its velocities become 0
+        self._s = torch.stack(
+            [
+                new_x * m + x * keep,
+                (x_dot + DT * x_acc) * spin + x_dot * keep,
+                new_theta * m + theta * keep,
+                (theta_dot + DT * theta_acc) * spin + theta_dot * keep,
+            ]
+        )
+        self.alive = self.alive & ~failed
+        rewards = (self.alive & live[:, None]).float()  # [B, N]
+        terminated = ~self.alive.any(-1)
+        return rewards, terminated
+
+    def observe(self) -> Tensor:
+        obs = torch.empty(self.num_envs, self.n_agents, self.obs_dim, device=self.device)
+        obs[..., 0] = self._s[0] - self.rest
+        obs[..., 1:4] = self._s[1:].permute(1, 2, 0)
+        obs[..., 4] = self.alive
+        return obs  # [B, N, 5]
+
+    def _state_from(self, obs: Tensor) -> Tensor:
+        return obs.reshape(self.num_envs, self.state_dim)
+
+    def true_graph(self) -> nx.Graph:
+        return nx.path_graph(self.n_agents)
+
+    def render_frame(self, index: int = 0) -> np.ndarray:
+        N, sp = self.n_agents, self.spacing
+        fig = new_figure(max(5.0, 1.1 * (N + 1)), 2.6)
+        ax = fig.add_axes((0.02, 0.05, 0.96, 0.82))
+        x, _, theta, _ = self._s[:, index]
+        alive = self.alive[index].tolist()
+        ax.plot([-sp, N * sp], [0, 0], color="#444444", linewidth=1.5)
+        for wall in (-sp, N * sp):
+            ax.plot([wall, wall], [-0.05, 0.6], color="#444444", linewidth=4)
+        anchors = [-sp, *x.tolist(), N * sp]
+        for a, b in zip(anchors[:-1], anchors[1:]):
+            zig = np.linspace(a, b, 17)
+            ax.plot(zig, 0.08 + 0.03 * (np.arange(17) % 2), color="#999999", linewidth=1)
+        cart_w = 0.3 * sp
+        for i in range(N):
+            xi, ti = float(x[i]), float(theta[i])
+            c = colour(i) if alive[i] else "#bbbbbb"
+            ax.add_patch(Rectangle((xi - cart_w / 2, 0.0), cart_w, 0.16, color=c))
+            tip = (xi + 2 * HALF_LENGTH * math.sin(ti) * 0.6, 0.16 + 2 * HALF_LENGTH * math.cos(ti) * 0.6)
+            ax.plot([xi, tip[0]], [0.16, tip[1]], color="#8c564b" if alive[i] else "#d62728", linewidth=3)
+        ax.set_xlim(-sp * 1.1, N * sp * 1.02 + 0.1)
+        ax.set_ylim(-0.1, 0.9)
+        ax.set_aspect("equal")
+        ax.axis("off")
+        ax.set_title(f"multi_cartpole  t={int(self.t[index])}  poles up {sum(alive)}/{N}", fontsize=9)
+        return figure_to_array(fig)

@@ -1,0 +1,70 @@
+"""The environment registry: ``name -> (config class, implementation)``, and ``make_env``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from locfacmac.configs import config_from_overrides, positive_int
+from locfacmac.envs.base import VecEnv
+from locfacmac.envs.bcn import BCN, BCNConfig
+from locfacmac.envs.hallway import Hallway, HallwayConfig
+from locfacmac.envs.multi_cartpole import MultiCartPole, MultiCartPoleConfig
+from locfacmac.errors import InvalidInput
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    name: str
+    config_class: type
+    env_class: type[VecEnv]
+    summary: str
+
+
+ENVS: dict[str, EnvSpec] = {
+    spec.name: spec
+    for spec in (
+        EnvSpec("hallway", HallwayConfig, Hallway, "group hallway: groups must reach the goal together"),
+        EnvSpec("multi_cartpole", MultiCartPoleConfig, MultiCartPole, "cart-poles on one track joined by springs"),
+        EnvSpec("bcn", BCNConfig, BCN, "bounded cooperative navigation: robots in overlapping regions cover landmarks"),
+    )
+}  # fmt: skip
+
+
+def env_spec(name: str) -> EnvSpec:
+    """The registry entry for ``name``; an unknown name is an error listing the valid ones."""
+    try:
+        return ENVS[name]
+    except KeyError:
+        raise InvalidInput(
+            f"unknown environment {name!r}; valid environments are {', '.join(ENVS)}"
+        ) from None
+
+
+def env_config(name: str, **overrides: Any) -> Any:
+    """The validated config of environment ``name`` with ``overrides`` applied."""
+    return config_from_overrides(env_spec(name).config_class, overrides, name)
+
+
+def make_env(
+    name: str,
+    num_envs: int = 1,
+    seed: int = 0,
+    *,
+    device: str | torch.device = "cpu",
+    autoreset_mode: str = "next_step",
+    **overrides: Any,
+) -> VecEnv:
+    """Build ``num_envs`` copies of environment ``name``; ``overrides`` change its config.
+
+    >>> env = make_env("hallway", num_envs=8, seed=0, groups=[[0, 1], [2, 3, 4]])
+    >>> env.n_agents
+    5
+    """
+    positive_int(name, "num_envs", num_envs)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise InvalidInput(f"{name}: seed must be an integer, got {seed!r}")
+    config = env_config(name, **overrides)
+    return env_spec(name).env_class(config, num_envs, seed, device=device, autoreset_mode=autoreset_mode)

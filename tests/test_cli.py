@@ -1,0 +1,76 @@
+"""The ``locfac`` command line: real help, working env commands, one-line errors with exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+from PIL import Image
+
+from studies.cli import main
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "studies.cli", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("command", ["envs", "discover", "partition", "train", "study"])
+def test_every_subcommand_has_help(command, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main([command, "--help"])
+    assert exit_.value.code == 0
+    assert len(capsys.readouterr().out) > 100
+
+
+def test_commands_from_later_work_say_so_plainly(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["train"])
+    assert exit_.value.code == 2
+    assert "not available yet" in capsys.readouterr().err
+
+
+def test_envs_list_and_graph(capsys):
+    main(["envs", "list"])
+    out = capsys.readouterr().out
+    assert all(name in out for name in ("hallway", "multi_cartpole", "bcn"))
+    main(["envs", "graph", "--env", "multi_cartpole", "--env-arg", "n_agents=3"])
+    out = capsys.readouterr().out
+    assert "3 agents, 2 edges" in out and "1: 0 2" in out
+
+
+def test_envs_step_reports_returns_and_speed(capsys):
+    main(["envs", "step", "--env", "hallway", "--env-arg", "groups=[[0,1],[2,3]]",
+          "--env-arg", "chain_length=2", "--num-envs", "64", "--steps", "50"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "3200 env-steps" in out and "episodes ended" in out and "env-steps/s" in out
+
+
+def test_envs_render_writes_a_gif(tmp_path, capsys):
+    out = tmp_path / "bcn.gif"
+    main(["envs", "render", "--env", "bcn", "--env-arg", "episode_limit=6", "--out", str(out)])
+    with Image.open(out) as gif:
+        assert gif.n_frames == 7  # the first observation and six steps
+    assert [p.name for p in tmp_path.iterdir()] == ["bcn.gif"], "no temporary file left behind"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["envs", "step", "--env", "halway"], "unknown environment 'halway'"),
+        (["envs", "step", "--env", "hallway", "--env-arg", "groups=[[0,1],[1,2]]"], "groups overlap"),
+        (["envs", "step", "--env", "hallway", "--env-arg", "groups=[[0,1"], "not valid JSON"),
+        (["envs", "step", "--env", "hallway", "--env-arg", "groups"], "expects KEY=VALUE"),
+        (["envs", "step", "--env", "bcn", "--env-arg", "radius=2"], "unknown setting 'radius'"),
+        (["envs", "step", "--env", "bcn", "--num-envs", "0"], "--num-envs must be positive"),
+        (["envs", "step", "--env", "bcn", "--steps", "many"], "invalid int value"),
+        (["envs", "render", "--env", "bcn", "--out", "x.png"], "must name a .gif file"),
+        (["envs", "launch"], "invalid choice"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path):
+    result = subprocess.run([sys.executable, "-m", "studies.cli", *args], capture_output=True,
+                            text=True, cwd=tmp_path)  # fmt: skip
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], result.stderr
+    assert "Traceback" not in result.stderr
+    assert list(tmp_path.iterdir()) == [], "nothing half-written"
