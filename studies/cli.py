@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from locfacmac.errors import InvalidInput
+from partitioning.errors import PartitionError
 
 LATER = {
     "discover": ("discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
@@ -156,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_envs(args)
         else:
             fail(f"locfac {args.command}: not available yet; it arrives with {LATER[args.command][1]}")
-    except InvalidInput as error:
+    except (InvalidInput, PartitionError) as error:
         fail(str(error))
     return 0
 
