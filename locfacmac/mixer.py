@@ -1,0 +1,78 @@
+"""The block mixers of Loc-FACMAC and LOMAQ, all K of them in one batched call.
+
+Block J's mixer sees the per-agent values Q_i of every agent in N_kappa(J) and the
+global state s, and returns Q_J = F_J(s, {Q_i}) (paper Algorithm 1).  F_J is a
+QMIX-style monotonic mixer: hypernetworks of the state give non-negative mixing
+weights, so dQ_J/dQ_i >= 0.  Neighbourhoods have different sizes; they are padded to
+the largest one and the padding is masked out of the weights, so an agent outside
+N_kappa(J) has exactly zero influence on Q_J.  ``kind="sum"`` (VDN) adds the block's
+inputs instead; with singleton blocks and kappa = 0 that is IQL's identity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from locfacmac.networks import GroupedLinear
+
+MIXER_KINDS = ("qmix", "sum")
+
+
+def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> tuple[Tensor, Tensor]:
+    """``index [K, M]`` into ``[Q_0..Q_{N-1}, 0]`` (padding points at the trailing zero) and ``mask [K, M]``."""
+    width = max(len(members) for members in neighbourhoods)
+    index = torch.full((len(neighbourhoods), width), n_agents, dtype=torch.long)
+    mask = torch.zeros(len(neighbourhoods), width)
+    for k, members in enumerate(neighbourhoods):
+        index[k, : len(members)] = torch.tensor(list(members), dtype=torch.long)
+        mask[k, : len(members)] = 1.0
+    return index, mask
+
+
+def gather_block_inputs(agent_q: Tensor, index: Tensor) -> Tensor:
+    """``[..., N] -> [..., K, M]``: each block's neighbourhood values, zero in the padding."""
+    padded = torch.cat([agent_q, agent_q.new_zeros(*agent_q.shape[:-1], 1)], -1)
+    return padded[..., index]
+
+
+class BlockMixers(nn.Module):
+    """K monotonic mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``."""
+
+    def __init__(self, neighbourhoods: Sequence[Sequence[int]], n_agents: int, state_dim: int,
+                 kind: str = "qmix", embed: int = 32, hyper_embed: int = 64) -> None:  # fmt: skip
+        super().__init__()
+        if kind not in MIXER_KINDS:
+            raise ValueError(f"mixer kind must be one of {MIXER_KINDS}, got {kind!r}")
+        index, mask = neighbourhood_index(neighbourhoods, n_agents)
+        self.register_buffer("index", index)  # [K, M]
+        self.register_buffer("mask", mask)  # [K, M]
+        self.kind = kind
+        K, M = index.shape
+        self.blocks, self.width, self.embed = K, M, embed
+        if kind == "qmix":
+            # Hypernetworks Linear -> ReLU -> Linear of the state, one set per block.
+            self.w1 = nn.ModuleList(
+                [GroupedLinear(K, state_dim, hyper_embed), GroupedLinear(K, hyper_embed, M * embed)]
+            )
+            self.w2 = nn.ModuleList(
+                [GroupedLinear(K, state_dim, hyper_embed), GroupedLinear(K, hyper_embed, embed)]
+            )
+            self.b1 = GroupedLinear(K, state_dim, embed)
+            self.v = nn.ModuleList([GroupedLinear(K, state_dim, embed), GroupedLinear(K, embed, 1)])
+
+    def forward(self, agent_q: Tensor, state: Tensor) -> Tensor:
+        q = gather_block_inputs(agent_q, self.index) * self.mask  # [..., K, M]
+        if self.kind == "sum":
+            return q.sum(-1)
+        s = state.unsqueeze(-2).expand(*state.shape[:-1], self.blocks, state.shape[-1])  # [..., K, S]
+        w1 = self.w1[1](torch.relu(self.w1[0](s))).abs()
+        w1 = w1.view(*s.shape[:-1], self.width, self.embed) * self.mask[..., None]  # [..., K, M, E]
+        b1 = self.b1(s)  # [..., K, E]
+        hidden = F.elu(torch.einsum("...km,...kme->...ke", q, w1) + b1)
+        w2 = self.w2[1](torch.relu(self.w2[0](s))).abs()  # [..., K, E]
+        v = self.v[1](torch.relu(self.v[0](s))).squeeze(-1)  # [..., K]
+        return (hidden * w2).sum(-1) + v
