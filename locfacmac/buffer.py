@@ -1,0 +1,122 @@
+"""Whole-episode replay: B episodes collected side by side and a preallocated ring buffer.
+
+Episodes are stored padded to ``episode_limit`` with a ``mask`` of the steps that
+happened, so a sampled batch is a handful of tensor slices (no per-episode Python).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+
+import torch
+from torch import Tensor
+
+from locfacmac.envs.base import VecEnv
+
+
+@dataclass
+class EpisodeBatch:
+    """``B`` episodes padded to ``T`` steps (``obs``/``state`` have the final T+1-th entry)."""
+
+    obs: Tensor  # [B, T+1, N, obs_dim]
+    state: Tensor  # [B, T+1, state_dim]
+    actions: Tensor  # [B, T, N] int64
+    rewards: Tensor  # [B, T, N] local rewards
+    terminated: Tensor  # [B, T] 1.0 on the step the episode terminated
+    mask: Tensor  # [B, T] 1.0 on steps that belong to the episode
+
+    @property
+    def size(self) -> int:
+        return self.actions.shape[0]
+
+    def trimmed(self) -> EpisodeBatch:
+        """The same episodes cut to the longest one among them."""
+        T = int(self.mask.sum(1).max().item()) if self.size else 0
+        T = max(T, 1)
+        return EpisodeBatch(self.obs[:, : T + 1], self.state[:, : T + 1], self.actions[:, :T],
+                            self.rewards[:, :T], self.terminated[:, :T], self.mask[:, :T])  # fmt: skip
+
+
+Act = Callable[[Tensor, Tensor, int], Tensor]
+
+
+def collect_episodes(env: VecEnv, act: Act) -> EpisodeBatch:
+    """Run one episode in each of the env's ``B`` copies at once.
+
+    ``act(obs [B,N,obs_dim], state [B,state_dim], t) -> actions [B,N]``.  The env must
+    use ``autoreset_mode="disabled"``: copies that finish early freeze until every copy
+    is done, and their remaining steps are masked out.
+    """
+    if env.autoreset_mode != "disabled":
+        raise ValueError("collect_episodes needs an env built with autoreset_mode='disabled'")
+    B, T, N = env.num_envs, env.episode_limit, env.n_agents
+    obs_buf = torch.zeros(B, T + 1, N, env.obs_dim)
+    state_buf = torch.zeros(B, T + 1, env.state_dim)
+    actions = torch.zeros(B, T, N, dtype=torch.long)
+    rewards = torch.zeros(B, T, N)
+    terminated = torch.zeros(B, T)
+    mask = torch.zeros(B, T)
+    obs, state = env.reset()
+    obs_buf[:, 0], state_buf[:, 0] = obs, state
+    running = torch.ones(B, dtype=torch.bool)
+    for t in range(T):
+        chosen = act(obs, state, t)
+        obs, state, r, term, trunc, _ = env.step(chosen)
+        actions[:, t], rewards[:, t] = chosen, r
+        terminated[:, t] = (term & running).float()
+        mask[:, t] = running.float()
+        obs_buf[:, t + 1], state_buf[:, t + 1] = obs, state
+        running = running & ~(term | trunc)
+        if not bool(running.any()):
+            break
+    return EpisodeBatch(obs_buf, state_buf, actions, rewards, terminated, mask)
+
+
+class EpisodeBuffer:
+    """A ring of ``capacity`` episodes in preallocated tensors; uniform sampling."""
+
+    def __init__(
+        self, capacity: int, episode_limit: int, n_agents: int, obs_dim: int, state_dim: int
+    ) -> None:
+        C, T, N = capacity, episode_limit, n_agents
+        self.capacity = capacity
+        self.storage = EpisodeBatch(
+            obs=torch.zeros(C, T + 1, N, obs_dim),
+            state=torch.zeros(C, T + 1, state_dim),
+            actions=torch.zeros(C, T, N, dtype=torch.long),
+            rewards=torch.zeros(C, T, N),
+            terminated=torch.zeros(C, T),
+            mask=torch.zeros(C, T),
+        )
+        self.cursor = 0  # next slot to write
+        self.count = 0  # episodes held
+
+    def __len__(self) -> int:
+        return self.count
+
+    def insert(self, episodes: EpisodeBatch) -> None:
+        slots = (self.cursor + torch.arange(episodes.size)) % self.capacity
+        for f in fields(EpisodeBatch):
+            getattr(self.storage, f.name)[slots] = getattr(episodes, f.name)
+        self.cursor = int((self.cursor + episodes.size) % self.capacity)
+        self.count = min(self.capacity, self.count + episodes.size)
+
+    def sample(self, batch_size: int, generator: torch.Generator) -> EpisodeBatch:
+        """``batch_size`` distinct episodes (all of them if fewer are held), trimmed."""
+        if self.count == 0:
+            raise ValueError("cannot sample from an empty buffer")
+        take = min(batch_size, self.count)
+        slots = torch.randperm(self.count, generator=generator)[:take]
+        picked = {f.name: getattr(self.storage, f.name)[slots] for f in fields(EpisodeBatch)}
+        return EpisodeBatch(**picked).trimmed()
+
+    def state_dict(self) -> dict:
+        data = {f.name: getattr(self.storage, f.name)[: self.count].clone() for f in fields(EpisodeBatch)}
+        return {"data": data, "cursor": self.cursor, "count": self.count}
+
+    def load_state_dict(self, saved: dict) -> None:
+        n = saved["count"]
+        for name, value in saved["data"].items():
+            getattr(self.storage, name)[:n] = value
+        self.cursor, self.count = saved["cursor"], n

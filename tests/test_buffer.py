@@ -1,0 +1,64 @@
+"""Episode collection over parallel copies and the ring buffer."""
+
+import pytest
+import torch
+
+from locfacmac.buffer import EpisodeBuffer, collect_episodes
+from locfacmac.envs import make_env
+
+
+def test_collected_episodes_match_the_env_and_mask_after_the_end():
+    env = make_env("hallway", num_envs=16, seed=0, groups=[[0, 1], [2]], chain_length=2,
+                   episode_limit=20, autoreset_mode="disabled")  # fmt: skip
+    gen = torch.Generator().manual_seed(0)
+    batch = collect_episodes(env, lambda obs, state, t: env.random_actions(gen))
+    lengths = batch.mask.sum(1)
+    assert (lengths >= 1).all() and (lengths <= 20).all()
+    assert (lengths < 20).any(), "some hallway episodes terminate early under a random policy"
+    for b in range(16):
+        n = int(lengths[b])
+        assert batch.mask[b, :n].eq(1).all() and batch.mask[b, n:].eq(0).all()
+        assert batch.rewards[b, n:].abs().sum() == 0, "nothing is earned after the end"
+        if n < 20:  # ended early, so it terminated, on its last step and only there
+            assert batch.terminated[b, n - 1] == 1 and batch.terminated[b].sum() == 1
+    # rewards are the env's local ones: every scored group pays exactly 1 in total
+    assert torch.allclose(batch.rewards.sum((1, 2)), batch.rewards.sum((1, 2)).round())
+
+
+def test_buffer_is_a_ring_and_samples_distinct_trimmed_episodes():
+    env = make_env(
+        "multi_cartpole", num_envs=4, seed=0, n_agents=2, episode_limit=30, autoreset_mode="disabled"
+    )
+    buffer = EpisodeBuffer(
+        capacity=6, episode_limit=30, n_agents=2, obs_dim=env.obs_dim, state_dim=env.state_dim
+    )
+    gen = torch.Generator().manual_seed(1)
+    batches = [collect_episodes(env, lambda o, s, t: env.random_actions(gen)) for _ in range(3)]
+    for batch in batches:
+        buffer.insert(batch)
+    assert len(buffer) == 6 and buffer.cursor == 0
+    # batch 0 went to slots 0-3, batch 1 to 4,5,0,1 and batch 2 to 2-5: batch 0 is gone
+    assert torch.equal(buffer.storage.actions[2:6], batches[2].actions)
+    assert torch.equal(buffer.storage.actions[0:2], batches[1].actions[2:4])
+    sample = buffer.sample(5, torch.Generator().manual_seed(0))
+    assert sample.size == 5
+    assert sample.actions.shape[1] == int(sample.mask.sum(1).max())
+    rows = {tuple(r.flatten().tolist()) for r in sample.obs[:, 0]}
+    assert len(rows) == 5, "episodes are sampled without replacement"
+
+
+def test_buffer_state_round_trip_gives_the_same_samples():
+    env = make_env("bcn", num_envs=3, seed=0, rows=1, cols=2, episode_limit=5, autoreset_mode="disabled")
+    buffer = EpisodeBuffer(4, 5, 2, env.obs_dim, env.state_dim)
+    buffer.insert(collect_episodes(env, lambda o, s, t: env.random_actions()))
+    copy = EpisodeBuffer(4, 5, 2, env.obs_dim, env.state_dim)
+    copy.load_state_dict(buffer.state_dict())
+    a = buffer.sample(2, torch.Generator().manual_seed(3))
+    b = copy.sample(2, torch.Generator().manual_seed(3))
+    assert torch.equal(a.obs, b.obs) and torch.equal(a.rewards, b.rewards)
+
+
+def test_collection_needs_disabled_autoreset():
+    env = make_env("bcn", num_envs=2)
+    with pytest.raises(ValueError, match="autoreset_mode='disabled'"):
+        collect_episodes(env, lambda o, s, t: env.random_actions())
