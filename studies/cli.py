@@ -112,6 +112,8 @@ def run_envs(args: argparse.Namespace) -> None:
             print(f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.n_actions}, "
                   f"obs_dim {env.obs_dim}, state_dim {env.state_dim}, episode_limit {env.episode_limit}\n"
                   f"  settings: {settings}")  # fmt: skip
+            if hasattr(env, "reward_groups"):
+                print(f"  reward groups: {[list(g) for g in env.reward_groups]}")
         return
     if args.envs_command == "tour":
         print(tour(args.out, seed=args.seed))

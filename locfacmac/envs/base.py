@@ -138,7 +138,7 @@ class VecEnv(ABC):
         self._check_actions(actions)
         info: dict[str, Any] = {}
         if self.autoreset_mode == "next_step":
-            pending = self._ended.clone()
+            pending = self._ended  # replaced below, never written in place
             live = ~pending
             rewards, terminated = self._advance(actions, live)
             terminated = terminated & live

@@ -198,7 +198,7 @@ class Hallway(VecEnv):
         self.group_status = self.group_status + scored.long() * SCORED + partial.long() * FAILED
         self.agent_active = self.agent_active * (1 - (scored | partial).float() @ self.membership)
         rewards = scored.float() @ self.payout  # [B, N]
-        terminated = self.agent_active.amax(-1) == 0
+        terminated = (self.group_status == ACTIVE).sum(-1) == 0
         return rewards, terminated
 
     def observe(self) -> Tensor:
