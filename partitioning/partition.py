@@ -46,16 +46,13 @@ class Partition:
         n = n_agents if n_agents is not None else max(members) + 1
         if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
             raise PartitionError(f"n_agents must be a positive integer, got {n_agents!r}")
-        seen: set[int] = set()
-        repeated = sorted({a for a in members if a in seen or seen.add(a)})
+        repeated, unknown, missing = cover_problems(listed, n)
         if repeated:
             raise PartitionError(f"partition blocks overlap: agents {repeated} are in more than one block")
-        unknown = sorted(a for a in members if not 0 <= a < n)
         if unknown:
             raise PartitionError(
                 f"partition names agents {unknown} that do not exist (agents are 0..{n - 1})"
             )
-        missing = sorted(set(range(n)) - seen)
         if missing:
             raise PartitionError(f"partition misses agents {missing}")
         ordered = tuple(sorted(tuple(sorted(block)) for block in listed))
@@ -110,6 +107,17 @@ class Partition:
                 'a partition JSON is {"n_agents": N, "blocks": [[...], ...]} or a list of blocks'
             )
         return cls(data["blocks"], data.get("n_agents"))
+
+
+def cover_problems(blocks: Sequence[Sequence[int]], n: int) -> tuple[list[int], list[int], list[int]]:
+    """What keeps ``blocks`` from being a partition of ``0..n-1``: agents in more than one
+    block, agents outside ``0..n-1`` and agents in no block (each sorted)."""
+    members = [a for block in blocks for a in block]
+    seen: set[int] = set()
+    repeated = sorted({a for a in members if a in seen or seen.add(a)})
+    unknown = sorted({a for a in members if not 0 <= a < n})
+    missing = sorted(set(range(n)) - seen)
+    return repeated, unknown, missing
 
 
 def check_kappa(kappa: int) -> int:

@@ -29,6 +29,7 @@ from locfacmac.configs import positive_int
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
 from locfacmac.errors import InvalidInput
+from partitioning.partition import cover_problems
 
 PAPER_GROUPS = ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
 
@@ -92,15 +93,11 @@ class HallwayConfig:
         positive_int(owner, "episode_limit", self.episode_limit)
         n = self.agents
         if self.groups is not None:
-            members = [a for g in self.groups for a in g]
-            seen: set[int] = set()
-            repeated = sorted({a for a in members if a in seen or seen.add(a)})
+            repeated, unknown, missing = cover_problems(self.groups, n)
             if repeated:
                 raise InvalidInput(f"{owner}: groups overlap: agents {repeated} are in two groups")
-            unknown = sorted(a for a in members if not 0 <= a < n)
             if unknown:
                 raise InvalidInput(f"{owner}: groups name agents {unknown} outside 0..{n - 1} (n_agents={n})")
-            missing = sorted(set(range(n)) - set(members))
             if missing:
                 raise InvalidInput(f"{owner}: groups miss agents {missing}")
         lengths = self.chain_lengths
