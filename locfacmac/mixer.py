@@ -36,7 +36,8 @@ def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) 
 def gather_block_inputs(agent_q: Tensor, index: Tensor) -> Tensor:
     """``[..., N] -> [..., K, M]``: each block's neighbourhood values, zero in the padding."""
     padded = torch.cat([agent_q, agent_q.new_zeros(*agent_q.shape[:-1], 1)], -1)
-    return padded[..., index]
+    # index_select on the flat index: far cheaper on CPU than advanced indexing
+    return padded.index_select(-1, index.flatten()).view(*agent_q.shape[:-1], *index.shape)
 
 
 class BlockMixers(nn.Module):
@@ -65,7 +66,7 @@ class BlockMixers(nn.Module):
             self.v = nn.ModuleList([GroupedLinear(K, state_dim, embed), GroupedLinear(K, embed, 1)])
 
     def forward(self, agent_q: Tensor, state: Tensor) -> Tensor:
-        q = gather_block_inputs(agent_q, self.index) * self.mask  # [..., K, M]
+        q = gather_block_inputs(agent_q, self.index)  # [..., K, M], padding already 0
         if self.kind == "sum":
             return q.sum(-1)
         s = state.unsqueeze(-2).expand(*state.shape[:-1], self.blocks, state.shape[-1])  # [..., K, S]
