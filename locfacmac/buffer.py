@@ -30,6 +30,11 @@ class EpisodeBatch:
     def size(self) -> int:
         return self.actions.shape[0]
 
+    @property
+    def input_lengths(self) -> Tensor:
+        """``[B]`` observations per episode: its steps plus the final observation."""
+        return self.mask.sum(1).long() + 1
+
     def trimmed(self) -> EpisodeBatch:
         """The same episodes cut to the longest one among them."""
         T = int(self.mask.sum(1).max().item()) if self.size else 0
@@ -41,12 +46,12 @@ class EpisodeBatch:
 Act = Callable[[Tensor, Tensor, int], Tensor]
 
 
-def collect_episodes(env: VecEnv, act: Act) -> EpisodeBatch:
+def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeBatch:
     """Run one episode in each of the env's ``B`` copies at once.
 
     ``act(obs [B,N,obs_dim], state [B,state_dim], t) -> actions [B,N]``.  The env must
     use ``autoreset_mode="disabled"``: copies that finish early freeze until every copy
-    is done, and their remaining steps are masked out.
+    is done, and their remaining steps are masked out.  ``seed`` reseeds the env first.
     """
     if env.autoreset_mode != "disabled":
         raise ValueError("collect_episodes needs an env built with autoreset_mode='disabled'")
@@ -57,7 +62,7 @@ def collect_episodes(env: VecEnv, act: Act) -> EpisodeBatch:
     rewards = torch.zeros(B, T, N)
     terminated = torch.zeros(B, T)
     mask = torch.zeros(B, T)
-    obs, state = env.reset()
+    obs, state = env.reset(seed)
     obs_buf[:, 0], state_buf[:, 0] = obs, state
     running = torch.ones(B, dtype=torch.bool)
     for t in range(T):
@@ -81,13 +86,15 @@ class EpisodeBuffer:
     ) -> None:
         C, T, N = capacity, episode_limit, n_agents
         self.capacity = capacity
+        # empty, not zeros: every insert writes whole padded episodes and only written
+        # slots are ever read, so memory is touched only as the buffer fills
         self.storage = EpisodeBatch(
-            obs=torch.zeros(C, T + 1, N, obs_dim),
-            state=torch.zeros(C, T + 1, state_dim),
-            actions=torch.zeros(C, T, N, dtype=torch.long),
-            rewards=torch.zeros(C, T, N),
-            terminated=torch.zeros(C, T),
-            mask=torch.zeros(C, T),
+            obs=torch.empty(C, T + 1, N, obs_dim),
+            state=torch.empty(C, T + 1, state_dim),
+            actions=torch.empty(C, T, N, dtype=torch.long),
+            rewards=torch.empty(C, T, N),
+            terminated=torch.empty(C, T),
+            mask=torch.empty(C, T),
         )
         self.cursor = 0  # next slot to write
         self.count = 0  # episodes held
@@ -108,15 +115,29 @@ class EpisodeBuffer:
             raise ValueError("cannot sample from an empty buffer")
         take = min(batch_size, self.count)
         slots = torch.randperm(self.count, generator=generator)[:take]
-        picked = {f.name: getattr(self.storage, f.name)[slots] for f in fields(EpisodeBatch)}
-        return EpisodeBatch(**picked).trimmed()
+        T = max(int(self.storage.mask.index_select(0, slots).sum(1).max()), 1)
+        return self._slice(slots, T)
+
+    def _slice(self, slots: Tensor, T: int) -> EpisodeBatch:
+        """Episodes ``slots`` cut to ``T`` steps; slicing time first copies only what is kept."""
+        s = self.storage
+        return EpisodeBatch(
+            *(x[:, : T + 1].index_select(0, slots) for x in (s.obs, s.state)),
+            *(x[:, :T].index_select(0, slots) for x in (s.actions, s.rewards, s.terminated, s.mask)),
+        )
 
     def state_dict(self) -> dict:
-        data = {f.name: getattr(self.storage, f.name)[: self.count].clone() for f in fields(EpisodeBatch)}
+        """The held episodes, cut to the longest of them (beyond it every held slot is zeros)."""
+        held = torch.arange(self.count)
+        T = max(int(self.storage.mask[: self.count].sum(1).max()), 1) if self.count else 1
+        batch = self._slice(held, T)
+        data = {f.name: getattr(batch, f.name) for f in fields(EpisodeBatch)}
         return {"data": data, "cursor": self.cursor, "count": self.count}
 
     def load_state_dict(self, saved: dict) -> None:
         n = saved["count"]
         for name, value in saved["data"].items():
-            getattr(self.storage, name)[:n] = value
+            stored = getattr(self.storage, name)
+            stored[:n, : value.shape[1]] = value
+            stored[:n, value.shape[1] :] = 0
         self.cursor, self.count = saved["cursor"], n

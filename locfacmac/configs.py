@@ -31,6 +31,14 @@ def config_from_overrides(cls: type[C], overrides: Mapping[str, Any], owner: str
     return config
 
 
+def lookup(registry: Mapping[str, Any], name: str, kind: str) -> Any:
+    """``registry[name]``; an unknown name is an error listing the valid ones."""
+    try:
+        return registry[name]
+    except (KeyError, TypeError):
+        raise InvalidInput(f"unknown {kind} {name!r}; valid {kind}s are {', '.join(registry)}") from None
+
+
 def positive_int(owner: str, key: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
         raise InvalidInput(f"{owner}: {key} must be a positive integer, got {value!r}")

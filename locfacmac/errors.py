@@ -9,3 +9,7 @@ bug and keeps its traceback.
 
 class InvalidInput(ValueError):
     """Bad input from a user: the message names the offending key or value."""
+
+
+class TrainingDiverged(InvalidInput):
+    """A loss became NaN or infinite; the update that produced it was not applied."""

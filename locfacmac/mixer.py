@@ -4,7 +4,7 @@ Block J's mixer sees the per-agent values Q_i of every agent in N_kappa(J) and t
 global state s, and returns Q_J = F_J(s, {Q_i}) (paper Algorithm 1).  F_J is a
 QMIX-style monotonic mixer: hypernetworks of the state give non-negative mixing
 weights, so dQ_J/dQ_i >= 0.  Neighbourhoods have different sizes; they are padded to
-the largest one and the padding is masked out of the weights, so an agent outside
+the largest one with a constant 0 input (never an agent's Q_i), so an agent outside
 N_kappa(J) has exactly zero influence on Q_J.  ``kind="sum"`` (VDN) adds the block's
 inputs instead; with singleton blocks and kappa = 0 that is IQL's identity.
 """
@@ -48,9 +48,8 @@ class BlockMixers(nn.Module):
         super().__init__()
         if kind not in MIXER_KINDS:
             raise ValueError(f"mixer kind must be one of {MIXER_KINDS}, got {kind!r}")
-        index, mask = neighbourhood_index(neighbourhoods, n_agents)
+        index, _ = neighbourhood_index(neighbourhoods, n_agents)
         self.register_buffer("index", index)  # [K, M]
-        self.register_buffer("mask", mask)  # [K, M]
         self.kind = kind
         K, M = index.shape
         self.blocks, self.width, self.embed = K, M, embed
@@ -69,11 +68,17 @@ class BlockMixers(nn.Module):
         q = gather_block_inputs(agent_q, self.index)  # [..., K, M], padding already 0
         if self.kind == "sum":
             return q.sum(-1)
-        s = state.unsqueeze(-2).expand(*state.shape[:-1], self.blocks, state.shape[-1])  # [..., K, S]
-        w1 = self.w1[1](torch.relu(self.w1[0](s))).abs()
-        w1 = w1.view(*s.shape[:-1], self.width, self.embed) * self.mask[..., None]  # [..., K, M, E]
-        b1 = self.b1(s)  # [..., K, E]
-        hidden = F.elu(torch.einsum("...km,...kme->...ke", q, w1) + b1)
-        w2 = self.w2[1](torch.relu(self.w2[0](s))).abs()  # [..., K, E]
-        v = self.v[1](torch.relu(self.v[0](s))).squeeze(-1)  # [..., K]
-        return (hidden * w2).sum(-1) + v
+        lead, K, M, E = q.shape[:-2], self.blocks, self.width, self.embed
+        q = q.reshape(-1, K, M).transpose(0, 1)  # [K, R, M], block-major for batched products
+        s = state.reshape(-1, state.shape[-1])  # [R, S], read by every block's hypernetworks
+        # No mask on w1: padded inputs are the constant 0, so padded weights neither change
+        # Q_J nor receive gradient.  A broadcast product, not einsum: einsum makes K*R
+        # tiny matrix products of it.
+        w1 = (
+            self.w1[1].grouped(torch.relu(self.w1[0].shared_input(s))).abs().view(K, -1, M, E)
+        )  # [K, R, M, E]
+        hidden = F.elu((q[..., None] * w1).sum(-2) + self.b1.shared_input(s))  # [K, R, E]
+        w2 = self.w2[1].grouped(torch.relu(self.w2[0].shared_input(s))).abs()  # [K, R, E]
+        v = self.v[1].grouped(torch.relu(self.v[0].shared_input(s))).squeeze(-1)  # [K, R]
+        out = (hidden * w2).sum(-1) + v  # [K, R]
+        return out.transpose(0, 1).reshape(*lead, K)

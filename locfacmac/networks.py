@@ -29,6 +29,21 @@ class GroupedLinear(nn.Module):
     def forward(self, x: Tensor) -> Tensor:
         return torch.einsum("...gi,gio->...go", x, self.weight) + self.bias
 
+    def grouped(self, x: Tensor) -> Tensor:
+        """The same map on group-major input ``[G, M, in] -> [G, M, out]``: one ``baddbmm``,
+        with no permutes, which is what long unrolls and their backward passes want."""
+        if self.weight.shape[0] == 1 and x.shape[0] != 1:  # shared weights
+            G, M = x.shape[:2]
+            return self.grouped(x.reshape(1, G * M, x.shape[-1])).view(G, M, -1)
+        return torch.baddbmm(self.bias[:, None], x, self.weight)
+
+    def shared_input(self, x: Tensor) -> Tensor:
+        """All ``G`` maps of one input ``x [R, in] -> [G, R, out]``, as one matrix product
+        (the block mixers' hypernetworks all read the same global state)."""
+        G, i, o = self.weight.shape
+        out = torch.addmm(self.bias.reshape(1, G * o), x, self.weight.transpose(0, 1).reshape(i, G * o))
+        return out.view(-1, G, o).transpose(0, 1)  # [G, R, out]
+
 
 class GroupedGRUCell(nn.Module):
     """A GRU cell per group (the gate equations of ``torch.nn.GRUCell``): ``[..., G, *]``."""
@@ -40,8 +55,12 @@ class GroupedGRUCell(nn.Module):
         self.hidden_map = GroupedLinear(groups, hidden, 3 * hidden)
 
     def forward(self, x: Tensor, h: Tensor) -> Tensor:
-        gi = self.input_map(x)
-        gh = self.hidden_map(h)
+        return self.step_gates(self.input_map(x), self.hidden_map(h), h)
+
+    @staticmethod
+    def step_gates(gi: Tensor, gh: Tensor, h: Tensor) -> Tensor:
+        """The gate equations from the input gates ``gi`` and hidden gates ``gh``; a sequence's
+        input gates can then be computed for all time steps in one call."""
         i_r, i_z, i_n = gi.chunk(3, -1)
         h_r, h_z, h_n = gh.chunk(3, -1)
         reset = torch.sigmoid(i_r + h_r)
@@ -75,6 +94,38 @@ class RecurrentAgents(nn.Module):
         h = self.cell(torch.relu(self.encode(inputs)), h)
         return self.head(h), h
 
+    def unroll(self, inputs: Tensor, lengths: Tensor | None = None) -> Tensor:
+        """Whole episodes from the zero state: ``inputs [B, T, N, input_dim] -> [B, T, N, A]``.
+
+        With ``lengths [B]``, episode b has ``lengths[b]`` steps; later outputs are 0 and
+        cost nothing.  Episodes are sorted by length so the ones still running at step t
+        are a prefix of the batch (as in ``torch.nn.utils.rnn.pack_padded_sequence``):
+        the work follows the steps that exist, not ``B * T``.  Only the hidden-to-hidden
+        product is sequential; the encoder, the input gates and the head run over all
+        steps at once, agent-major, as batched matrix products.
+        """
+        B, T, N, _ = inputs.shape
+        lengths = torch.full((B,), T) if lengths is None else lengths.long().clamp(0, T)
+        order = torch.argsort(lengths, descending=True, stable=True)
+        running = (lengths.index_select(0, order)[None, :] > torch.arange(T)[:, None]).sum(1)  # [T]
+        counts = [n for n in running.tolist() if n > 0]  # episodes still running at each step
+        if not counts:
+            return inputs.new_zeros(B, T, N, self.head.bias.shape[-1])
+        slots = torch.cat([t * B + torch.arange(n) for t, n in enumerate(counts)])  # [V] into (t, b)
+        x = inputs.index_select(0, order).permute(2, 1, 0, 3).reshape(N, T * B, -1)  # [N, T*B, in]
+        x = x.index_select(1, slots)  # [N, V, in]: only the steps that exist
+        gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped(x)))  # [N, V, 3H]
+        h = x.new_zeros(N, B, self.hidden)
+        hidden = []
+        for gi, n in zip(gates.split(counts, 1), counts):
+            h = h[:, :n]
+            h = self.cell.step_gates(gi, self.cell.hidden_map.grouped(h), h)  # [N, n, H]
+            hidden.append(h)
+        out = self.head.grouped(torch.cat(hidden, 1))  # [N, V, A]
+        padded = out.new_zeros(N, T * B, out.shape[-1]).index_copy(1, slots, out)
+        padded = padded.view(N, T, B, -1).permute(2, 1, 0, 3)  # [B, T, N, A], sorted order
+        return padded.index_select(0, torch.argsort(order))
+
 
 class AgentCritics(nn.Module):
     """Q_i(o_i, a_i) for every agent: three linear layers of width ``hidden`` (paper Section V-B).
@@ -96,7 +147,9 @@ class AgentCritics(nn.Module):
         )
 
     def forward(self, obs: Tensor, actions: Tensor) -> Tensor:
-        x = torch.cat([obs, actions], -1)
-        x = torch.relu(self.layers[0](x))
-        x = torch.relu(self.layers[1](x))
-        return self.layers[2](x).squeeze(-1)
+        """``obs [..., N, D]``, ``actions [..., N, A]`` -> ``Q_i [..., N]``."""
+        lead, N = obs.shape[:-2], obs.shape[-2]
+        x = torch.cat([obs, actions], -1).reshape(-1, N, obs.shape[-1] + actions.shape[-1]).transpose(0, 1)
+        x = torch.relu(self.layers[0].grouped(x))  # [N, M, H], agent-major
+        x = torch.relu(self.layers[1].grouped(x))
+        return self.layers[2].grouped(x).squeeze(-1).transpose(0, 1).reshape(*lead, N)

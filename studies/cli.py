@@ -17,8 +17,6 @@ LATER = {
                  "the depgraph work"),
     "partition": ("propose, score and rank partitions of the agents from a graph or xi matrix",
                   "the partitioning work"),
-    "train": ("train Loc-FACMAC or a baseline (QMIX, LOMAQ, FACMAC, IQL, VDN) over a partition",
-              "the learner work"),
     "study": ("run a grid of training runs end to end and write a report with figures",
               "the studies work"),
 }  # fmt: skip
@@ -38,20 +36,28 @@ def fail(message: str) -> NoReturn:
 
 def parse_env_args(pairs: Sequence[str]) -> dict[str, Any]:
     """``["groups=[[0,1],[2,3]]", "episode_limit=50"]`` -> overrides; values are JSON."""
-    overrides: dict[str, Any] = {}
+    return parse_pairs(pairs, "--env-arg", strings=False)
+
+
+def parse_pairs(pairs: Sequence[str], flag: str, strings: bool = True) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs with JSON values; with ``strings``, a VALUE that is not JSON is
+    taken as a plain string (``--set partition=groups``)."""
+    settings: dict[str, Any] = {}
     for pair in pairs:
         key, sep, text = pair.partition("=")
         if not sep or not key:
-            raise InvalidInput(f"--env-arg expects KEY=VALUE, got {pair!r}")
+            raise InvalidInput(f"{flag} expects KEY=VALUE, got {pair!r}")
         try:
-            overrides[key] = json.loads(text)
+            settings[key] = json.loads(text)
         except json.JSONDecodeError as error:
-            raise InvalidInput(f"--env-arg {key}: value {text!r} is not valid JSON ({error.msg})") from None
-    return overrides
+            if not strings:
+                raise InvalidInput(f"{flag} {key}: value {text!r} is not valid JSON ({error.msg})") from None
+            settings[key] = text
+    return settings
 
 
-def add_env_options(parser: argparse.ArgumentParser, seed: bool = True) -> None:
-    parser.add_argument("--env", required=True, help="environment name (see `locfac envs list`)")
+def add_env_options(parser: argparse.ArgumentParser, seed: bool = True, required: bool = True) -> None:
+    parser.add_argument("--env", required=required, help="environment name (see `locfac envs list`)")
     parser.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
                         help="override an environment setting; VALUE is JSON, e.g. groups='[[0,1],[2,3]]' (repeatable)")  # fmt: skip
     if seed:
@@ -79,7 +85,12 @@ def build_parser() -> Parser:
     step.add_argument("--steps", type=int, default=500, help="batched steps (default 500)")
     render = actions.add_parser("render", help="write a GIF of an episode",
                                 description="Render one episode (random policy) of an environment to a GIF.")  # fmt: skip
-    add_env_options(render)
+    add_env_options(render, required=False)
+    render.add_argument(
+        "--checkpoint",
+        help="play this trained policy (final.pt or checkpoint.pt) "
+        "greedily, in the env it was trained on, instead of random actions",
+    )
     render.add_argument("--out", required=True, help="output GIF file")
     render.add_argument("--frames", type=int, default=60, help="at most this many frames (default 60)")
     render.add_argument("--fps", type=float, default=8.0, help="frames per second (default 8)")
@@ -93,11 +104,95 @@ def build_parser() -> Parser:
     tour.add_argument("--out", default="tour", help="output folder (default ./tour)")
     tour.add_argument("--seed", type=int, default=0)
 
+    add_train_parser(commands)
+    evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95% confidence interval",
+                                   description="Run a trained policy greedily for --episodes episodes (side by "
+                                   "side) and print the mean global return with a 95% confidence interval.")  # fmt: skip
+    evaluate.add_argument(
+        "--checkpoint", required=True, help="final.pt or checkpoint.pt of a `locfac train` run"
+    )
+    evaluate.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
+    evaluate.add_argument(
+        "--seed", type=int, default=12345, help="seed of the evaluation episodes (default 12345)"
+    )
+
     for name, (summary, arrives) in LATER.items():
         commands.add_parser(name, help=f"{summary} (not available yet)",
                             description=f"{summary[0].upper()}{summary[1:]}.  Not available yet: "
                             f"this command arrives with {arrives}.")  # fmt: skip
     return parser
+
+
+def add_train_parser(commands: Any) -> None:
+    train = commands.add_parser(
+        "train", help="train Loc-FACMAC or a baseline (QMIX, LOMAQ, FACMAC, IQL, VDN) over a partition",
+        description="Train an algorithm over a partition of the agents.  Settings come from the "
+        "paper's table, then --config, then the options below, then --set.  Writes config.yaml, "
+        "metrics.csv, checkpoint.pt and final.pt into --out.",
+    )  # fmt: skip
+    add_env_options(train, seed=False, required=False)
+    train.add_argument("--alg", help="iql, vdn, qmix, lomaq, facmac or locfacmac (default locfacmac)")
+    train.add_argument("--partition", metavar="SPEC",
+                       help="single, singletons, groups, true, a JSON file or partitions.json#N "
+                       "(default: groups where the env has reward groups, else singletons)")  # fmt: skip
+    train.add_argument("--graph", metavar="FILE", help="dependency graph for the kappa-hop neighbourhoods "
+                       "(GraphML, GEXF, node-link JSON, edge-list or adjacency CSV, .npy; default: the env's true graph)")  # fmt: skip
+    train.add_argument("--kappa", type=int, help="hop radius of the block neighbourhoods (default 1)")
+    train.add_argument("--steps", type=int, help="env steps to train for (default 200000)")
+    train.add_argument("--seed", type=int, help="random seed (default 0)")
+    train.add_argument("--num-envs", type=int, help="episodes collected side by side per update (default 8)")
+    train.add_argument("--out", required=True, help="output folder")
+    train.add_argument("--config", metavar="FILE.yaml", help="a YAML mapping of config fields")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override any config field, e.g. --set batch_size=32 (VALUE is JSON; repeatable)")  # fmt: skip
+    train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """Config fields from --config, then the explicit options, then --set."""
+    overrides: dict[str, Any] = {}
+    if args.config:
+        overrides.update(read_yaml_mapping(args.config))
+    flags = {"env": args.env, "alg": args.alg, "partition": args.partition, "graph": args.graph,
+             "kappa": args.kappa, "steps": args.steps, "seed": args.seed, "num_envs": args.num_envs}  # fmt: skip
+    overrides.update({k: v for k, v in flags.items() if v is not None})
+    if args.env_arg:
+        overrides["env_args"] = {**overrides.get("env_args", {}), **parse_env_args(args.env_arg)}
+    overrides.update(parse_pairs(args.set, "--set"))
+    if "env" not in overrides:
+        raise InvalidInput("locfac train: give --env (or env in --config)")
+    return overrides
+
+
+def read_yaml_mapping(path: str) -> dict[str, Any]:
+    import yaml
+
+    try:
+        data = yaml.safe_load(open(path))
+    except OSError as error:
+        raise InvalidInput(f"--config {path}: cannot read ({error.strerror})") from None
+    except yaml.YAMLError as error:
+        raise InvalidInput(f"--config {path}: not valid YAML ({str(error).splitlines()[0]})") from None
+    if not isinstance(data, dict):
+        raise InvalidInput(f"--config {path}: expected a mapping of config fields")
+    return data
+
+
+def run_train(args: argparse.Namespace) -> None:
+    from locfacmac.train_config import resolve_train_config
+    from locfacmac.training import train
+
+    config = resolve_train_config(train_overrides(args))
+    result = train(config, args.out, resume=args.resume, show_progress=not args.quiet)
+    print(f"{config.alg} on {config.env}: {result.t_env} env steps, {result.updates} updates in "
+          f"{result.wall_s:.1f} s; last greedy test return {result.test_return_mean:.4g}; wrote {result.out}")  # fmt: skip
+
+
+def run_evaluate(args: argparse.Namespace) -> None:
+    from locfacmac.evaluation import evaluate
+
+    print(evaluate(args.checkpoint, check_positive("--episodes", args.episodes), seed=args.seed).describe())
 
 
 def run_envs(args: argparse.Namespace) -> None:
@@ -118,6 +213,11 @@ def run_envs(args: argparse.Namespace) -> None:
     if args.envs_command == "tour":
         print(tour(args.out, seed=args.seed))
         return
+    if args.envs_command == "render" and args.checkpoint:
+        render_checkpoint(args)
+        return
+    if args.env is None:
+        raise InvalidInput(f"locfac envs {args.envs_command}: give --env")
     overrides = parse_env_args(args.env_arg)
     if args.envs_command == "graph":
         env = make_env(args.env, **overrides)
@@ -146,6 +246,22 @@ def run_envs(args: argparse.Namespace) -> None:
         print(f"wrote {path}")
 
 
+def render_checkpoint(args: argparse.Namespace) -> None:
+    from locfacmac.envs.rollout import render_episode
+    from locfacmac.evaluation import greedy_policy, load_policy
+
+    if not args.out.lower().endswith(".gif"):
+        raise InvalidInput(f"--out must name a .gif file, got {args.out!r}")
+    if args.env is not None or args.env_arg:
+        raise InvalidInput("--checkpoint renders the env the policy was trained on; drop --env/--env-arg")
+    policy = load_policy(args.checkpoint)
+    env = policy.make_env(1, args.seed, autoreset_mode="next_step")
+    frames = check_positive("--frames", args.frames)
+    print(
+        f"wrote {render_episode(env, args.out, max_frames=frames, policy=greedy_policy(policy), fps=args.fps)}"
+    )
+
+
 def check_positive(flag: str, value: int) -> int:
     if value <= 0:
         raise InvalidInput(f"{flag} must be positive, got {value}")
@@ -157,6 +273,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "envs":
             run_envs(args)
+        elif args.command == "train":
+            run_train(args)
+        elif args.command == "evaluate":
+            run_evaluate(args)
         else:
             fail(f"locfac {args.command}: not available yet; it arrives with {LATER[args.command][1]}")
     except (InvalidInput, PartitionError) as error:

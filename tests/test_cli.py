@@ -23,7 +23,7 @@ def test_every_subcommand_has_help(command, capsys):
 
 def test_commands_from_later_work_say_so_plainly(capsys):
     with pytest.raises(SystemExit) as exit_:
-        main(["train"])
+        main(["study"])
     assert exit_.value.code == 2
     assert "not available yet" in capsys.readouterr().err
 

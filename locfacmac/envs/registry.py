@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from locfacmac.configs import config_from_overrides, positive_int
+from locfacmac.configs import config_from_overrides, lookup, positive_int
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.bcn import BCN, BCNConfig
 from locfacmac.envs.hallway import Hallway, HallwayConfig
@@ -35,12 +35,7 @@ ENVS: dict[str, EnvSpec] = {
 
 def env_spec(name: str) -> EnvSpec:
     """The registry entry for ``name``; an unknown name is an error listing the valid ones."""
-    try:
-        return ENVS[name]
-    except KeyError:
-        raise InvalidInput(
-            f"unknown environment {name!r}; valid environments are {', '.join(ENVS)}"
-        ) from None
+    return lookup(ENVS, name, "environment")
 
 
 def env_config(name: str, **overrides: Any) -> Any:

@@ -1,0 +1,48 @@
+"""Choosing actions while collecting episodes: greedy or epsilon-greedy over a recurrent net.
+
+Both learners act the same way: the argmax of their recurrent per-agent net (Q-values for
+the value learner, actor logits for the actor-critic one), with probability epsilon
+replaced by a uniform random action.  Epsilon anneals linearly (paper's table).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from locfacmac.learners.common import step_inputs
+from locfacmac.networks import RecurrentAgents
+
+
+def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> float:
+    """Linear from ``start`` at step 0 to ``finish`` at ``anneal_steps``, then constant."""
+    fraction = min(1.0, t_env / anneal_steps)
+    return start + fraction * (finish - start)
+
+
+class AgentActor:
+    """Acts for ``B`` copies at once, carrying each agent's GRU state and last action."""
+
+    def __init__(self, net: RecurrentAgents, n_actions: int, agent_id: bool) -> None:
+        self.net, self.n_actions, self.agent_id = net, n_actions, agent_id
+        self.hidden: Tensor | None = None
+        self.last: Tensor | None = None
+
+    def reset(self, batch: int) -> None:
+        self.hidden = self.net.initial_state(batch)  # [B, N, H]
+        self.last = None
+
+    @torch.no_grad()
+    def __call__(self, obs: Tensor, epsilon: float = 0.0, generator: torch.Generator | None = None) -> Tensor:
+        """``obs [B, N, D] -> actions [B, N]`` (int64)."""
+        if self.hidden is None or self.hidden.shape[0] != obs.shape[0]:
+            self.reset(obs.shape[0])
+        inputs = step_inputs(obs, self.last, self.n_actions, self.agent_id)
+        out, self.hidden = self.net(inputs, self.hidden)
+        actions = out.argmax(-1)  # [B, N]
+        if epsilon > 0:
+            explore = torch.rand(actions.shape, generator=generator) < epsilon
+            random = torch.randint(0, self.n_actions, actions.shape, generator=generator)
+            actions = torch.where(explore, random, actions)
+        self.last = actions
+        return actions

@@ -1,0 +1,83 @@
+"""Greedy evaluation of a trained policy from ``final.pt`` or ``checkpoint.pt``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy import stats
+
+from locfacmac.acting import AgentActor
+from locfacmac.buffer import collect_episodes
+from locfacmac.checkpoint import load_checkpoint
+from locfacmac.configs import config_from_overrides
+from locfacmac.envs import make_env
+from locfacmac.envs.base import VecEnv
+from locfacmac.learners import TaskSpec, build_learner
+from locfacmac.train_config import TrainConfig
+
+
+@dataclass(frozen=True)
+class TrainedPolicy:
+    config: TrainConfig
+    task: TaskSpec
+    actor: AgentActor
+
+    def make_env(self, num_envs: int, seed: int, autoreset_mode: str = "disabled") -> VecEnv:
+        c = self.config
+        return make_env(c.env, num_envs, seed, autoreset_mode=autoreset_mode, **c.env_args)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    episodes: int
+    mean: float
+    low: float  # 95% confidence interval of the mean (Student t)
+    high: float
+    returns: tuple[float, ...]
+
+    def describe(self) -> str:
+        return (f"greedy return over {self.episodes} episodes: {self.mean:.4g} "
+                f"(95% CI {self.low:.4g} to {self.high:.4g})")  # fmt: skip
+
+
+def load_policy(path: str | Path) -> TrainedPolicy:
+    """The greedy policy stored in a training checkpoint."""
+    saved = load_checkpoint(path)
+    config = config_from_overrides(TrainConfig, saved["config"], "checkpoint")
+    t = saved["task"]
+    task = TaskSpec(t["n_agents"], t["n_actions"], t["obs_dim"], t["state_dim"],
+                    tuple(map(tuple, t["blocks"])), tuple(map(tuple, t["neighbourhoods"])))  # fmt: skip
+    learner = build_learner(task, config)
+    learner.policy.load_state_dict(saved["learner"]["policy"])
+    return TrainedPolicy(config, task, AgentActor(learner.policy, task.n_actions, config.agent_id))
+
+
+def evaluate(path: str | Path, episodes: int, seed: int = 0) -> Evaluation:
+    """Mean global return of ``episodes`` greedy episodes, run side by side."""
+    policy = load_policy(path)
+    env = policy.make_env(episodes, seed)
+    policy.actor.reset(episodes)
+    batch = collect_episodes(env, lambda obs, state, t: policy.actor(obs))
+    returns = batch.rewards.sum((1, 2)).double().numpy()
+    return summarise(returns)
+
+
+def summarise(returns: np.ndarray) -> Evaluation:
+    n = len(returns)
+    mean = float(np.mean(returns))
+    if n > 1:
+        half = float(stats.t.ppf(0.975, n - 1) * np.std(returns, ddof=1) / math.sqrt(n))
+    else:
+        half = float("nan")
+    return Evaluation(n, mean, mean - half, mean + half, tuple(float(r) for r in returns))
+
+
+def greedy_policy(policy: TrainedPolicy) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``obs -> actions`` for ``envs.rollout.render_episode`` (one episode, from a fresh GRU state)."""
+    policy.actor.reset(1)
+    return lambda obs: policy.actor(obs)

@@ -1,0 +1,148 @@
+"""What both learners share: the task they are built for, agent inputs, block rewards,
+the masked per-block TD loss, optimisers and soft target updates (paper Algorithm 1)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from locfacmac.errors import TrainingDiverged
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The sizes of the task and the partition a learner is trained over."""
+
+    n_agents: int
+    n_actions: int
+    obs_dim: int
+    state_dim: int
+    blocks: tuple[tuple[int, ...], ...]
+    neighbourhoods: tuple[tuple[int, ...], ...]  # N_kappa(J), one per block
+
+    def input_dim(self, agent_id: bool) -> int:
+        """Per-agent input of the recurrent nets: observation, last action, optional id."""
+        return self.obs_dim + self.n_actions + (self.n_agents if agent_id else 0)
+
+
+def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:
+    """``M [N, K]`` with M[i, k] = 1 when agent i is in block k."""
+    m = torch.zeros(n_agents, len(blocks))
+    for k, block in enumerate(blocks):
+        m[list(block), k] = 1.0
+    return m
+
+
+def block_rewards(rewards: Tensor, member: Tensor) -> Tensor:
+    """``r_J = sum_{j in J} r_j``: ``rewards [..., N]`` (local) -> ``[..., K]``."""
+    return rewards @ member
+
+
+def agent_inputs(obs: Tensor, actions: Tensor, n_actions: int, agent_id: bool) -> Tensor:
+    """Inputs of the recurrent nets over whole episodes.
+
+    ``obs [B, T+1, N, D]`` and ``actions [B, T, N]`` give ``[B, T+1, N, in]``: at step t,
+    the observation, the one-hot action of step t-1 (zeros at t = 0) and optionally the
+    agent's one-hot id.
+    """
+    B, T1, N, _ = obs.shape
+    last = obs.new_zeros(B, T1, N, n_actions)  # [B, T+1, N, A]
+    last[:, 1:] = F.one_hot(actions, n_actions).to(obs.dtype)
+    parts = [obs, last]
+    if agent_id:
+        parts.append(torch.eye(N, dtype=obs.dtype).expand(B, T1, N, N))
+    return torch.cat(parts, -1)
+
+
+def step_inputs(obs: Tensor, last_actions: Tensor | None, n_actions: int, agent_id: bool) -> Tensor:
+    """The same inputs for one step while acting: ``obs [B, N, D]`` -> ``[B, N, in]``."""
+    B, N, _ = obs.shape
+    last = (obs.new_zeros(B, N, n_actions) if last_actions is None
+            else F.one_hot(last_actions, n_actions).to(obs.dtype))  # fmt: skip
+    parts = [obs, last]
+    if agent_id:
+        parts.append(torch.eye(N, dtype=obs.dtype).expand(B, N, N))
+    return torch.cat(parts, -1)
+
+
+@dataclass(frozen=True)
+class Steps:
+    """Where a padded batch of ``B`` episodes has real steps, as flat row indices.
+
+    The feed-forward parts (critics, mixers, losses) run on these rows only, so their
+    cost follows the steps that exist rather than ``B * T``.
+    """
+
+    B: int
+    T: int
+    taken: Tensor  # [V] rows of a [B, T+1] layout with t < length: steps with an action
+    reached: Tensor  # [V + B] rows of a [B, T+1] layout with t <= length: observations
+    taken_flat: Tensor  # [V] the same steps as rows of a [B, T] layout
+
+    @classmethod
+    def of(cls, mask: Tensor) -> Steps:
+        B, T = mask.shape
+        pad = mask.new_zeros(B, 1)
+        taken = torch.cat([mask, pad], 1).flatten().nonzero().squeeze(1)
+        reached = torch.cat([mask.new_ones(B, 1), mask], 1).flatten().nonzero().squeeze(1)
+        return cls(B, T, taken, reached, mask.flatten().nonzero().squeeze(1))
+
+    @staticmethod
+    def rows(x: Tensor, index: Tensor) -> Tensor:
+        """``x [B, L, ...]`` -> ``[len(index), ...]`` at flat rows ``index`` of ``B * L``."""
+        return x.reshape(-1, *x.shape[2:]).index_select(0, index)
+
+    def padded(self, values: Tensor) -> Tensor:
+        """``values`` at the ``reached`` rows -> ``[B, T+1, ...]``, zero elsewhere."""
+        out = values.new_zeros(self.B * (self.T + 1), *values.shape[1:])
+        return out.index_copy(0, self.reached, values).view(self.B, self.T + 1, *values.shape[1:])
+
+
+def block_td_loss(q: Tensor, targets: Tensor) -> Tensor:
+    """``E_D[sum_J (y_J - Q_J)^2]`` over real steps: ``q``, ``targets [V, K]``."""
+    return ((q - targets.detach()) ** 2).sum(-1).mean()
+
+
+def make_optimiser(params: Iterable[nn.Parameter], kind: str, lr: float) -> torch.optim.Optimizer:
+    params = list(params)
+    if kind == "rmsprop":  # PyMARL's QMIX setting
+        return torch.optim.RMSprop(params, lr=lr, alpha=0.99, eps=1e-5)
+    return torch.optim.Adam(params, lr=lr)
+
+
+def apply_gradients(loss: Tensor, name: str, optimiser: torch.optim.Optimizer,
+                    params: Sequence[nn.Parameter], clip: float) -> float:  # fmt: skip
+    """Backpropagate ``loss`` into ``params`` only and step; a non-finite loss is not applied."""
+    value = float(loss.detach())
+    if not math.isfinite(value):
+        raise TrainingDiverged(f"{name} is {value}")
+    grads = torch.autograd.grad(loss, params, allow_unused=True)
+    for p, g in zip(params, grads):
+        p.grad = g
+    norm = float(nn.utils.clip_grad_norm_(params, clip))
+    if not math.isfinite(norm):
+        raise TrainingDiverged(f"the gradient of {name} is {norm}")
+    optimiser.step()
+    return value
+
+
+@torch.no_grad()
+def soft_update(target: nn.Module, online: nn.Module, rate: float) -> None:
+    """``theta' <- theta' + rate * (theta - theta')`` (the table's soft update, rate 0.5)."""
+    t_params, o_params = list(target.parameters()), list(online.parameters())
+    if t_params:  # the sum mixer has no parameters
+        torch._foreach_lerp_(t_params, o_params, rate)
+
+
+def straight_through_gumbel(logits: Tensor, temperature: float, generator: torch.Generator) -> Tensor:
+    """A one-hot sample of softmax(logits) whose gradient is that of the relaxed sample
+    (straight-through Gumbel-softmax, as FACMAC's discrete actors): ``[..., A]``."""
+    u = torch.rand(logits.shape, generator=generator).clamp_(1e-10, 1 - 1e-7)
+    soft = torch.softmax((logits - torch.log(-torch.log(u))) / temperature, -1)
+    hard = F.one_hot(soft.argmax(-1), logits.shape[-1]).to(soft.dtype)
+    return hard - soft.detach() + soft

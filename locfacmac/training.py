@@ -1,0 +1,319 @@
+"""One training run, read top to bottom: collect B episodes, store them, update, log, checkpoint.
+
+``train(config, out)`` writes into ``out``: ``config.yaml`` (the resolved config),
+``metrics.csv`` (one row per ``log_interval`` env steps, each with a greedy test),
+``checkpoint.pt`` (everything needed to continue: networks, optimisers, buffer, random
+generators, counters) every ``checkpoint_interval`` env steps, and ``final.pt``.
+``resume=True`` continues from ``checkpoint.pt``; the run then ends exactly where an
+uninterrupted one would, because every source of randomness is in the checkpoint and
+checkpoints are only taken between iterations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from locfacmac.acting import AgentActor, epsilon_at
+from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
+from locfacmac.checkpoint import load_checkpoint, save_checkpoint
+from locfacmac.envs import make_env
+from locfacmac.envs.base import VecEnv
+from locfacmac.errors import InvalidInput, TrainingDiverged
+from locfacmac.files import write_text
+from locfacmac.learners import Learner, TaskSpec, build_learner, learner_state, load_learner_state
+from locfacmac.metrics_log import MetricsLog
+from locfacmac.partition_spec import resolve_graph, resolve_partition
+from locfacmac.progress import progress_bar
+from locfacmac.train_config import TrainConfig
+from partitioning import Partition
+
+LOSS_COLUMNS = ("critic_loss", "actor_loss", "q_mean")
+
+
+@dataclass
+class Run:
+    """The objects of one run; ``build_run`` makes them from a config."""
+
+    config: TrainConfig
+    env: VecEnv  # num_envs copies, autoreset disabled: whole episodes side by side
+    test_env: VecEnv  # test_episodes copies for greedy evaluation
+    partition: Partition
+    task: TaskSpec
+    learner: Learner
+    buffer: EpisodeBuffer
+    generator: torch.Generator  # exploration, replay sampling and Gumbel noise
+
+
+@dataclass
+class Progress:
+    """Counters and the running log window; all of it goes into the checkpoint."""
+
+    t_env: int = 0
+    episodes: int = 0
+    updates: int = 0
+    rows: int = 0
+    tests: int = 0
+    wall_s: float = 0.0
+    next_log: int = 0
+    next_checkpoint: int = 0
+    finished: bool = False
+    window: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    out: Path
+    t_env: int
+    episodes: int
+    updates: int
+    test_return_mean: float
+    wall_s: float
+
+
+def task_spec(env: VecEnv, partition: Partition, neighbourhoods: tuple[tuple[int, ...], ...]) -> TaskSpec:
+    return TaskSpec(env.n_agents, env.n_actions, env.obs_dim, env.state_dim, partition.blocks, neighbourhoods)
+
+
+def build_run(config: TrainConfig) -> Run:
+    """Environments, partition, kappa-hop neighbourhoods, learner and buffer for ``config``."""
+    torch.set_num_threads(config.threads)
+    env = make_env(config.env, config.num_envs, config.seed, autoreset_mode="disabled", **config.env_args)
+    test_env = make_env(config.env, config.test_episodes, config.seed, autoreset_mode="disabled",
+                        **config.env_args)  # fmt: skip
+    partition = resolve_partition(config.partition, env)
+    graph = resolve_graph(config.graph, env)
+    task = task_spec(env, partition, partition.neighbourhoods(graph, config.kappa))
+    torch.manual_seed(config.seed)  # network initialisation
+    learner = build_learner(task, config)
+    buffer = EpisodeBuffer(
+        config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim
+    )
+    generator = torch.Generator().manual_seed(config.seed)
+    return Run(config, env, test_env, partition, task, learner, buffer, generator)
+
+
+def metric_columns(n_blocks: int) -> list[str]:
+    return ["t_env", "episodes", "updates", "wall_s", "return_mean",
+            *(f"block_return_{k}" for k in range(n_blocks)), "test_return_mean", *LOSS_COLUMNS,
+            "epsilon", "env_steps_per_s"]  # fmt: skip
+
+
+def test_seed(config: TrainConfig, index: int) -> int:
+    """A fresh, reproducible set of test episodes for the ``index``-th test."""
+    return 1_000_003 * (index + 1) + config.seed
+
+
+def greedy_returns(actor: AgentActor, env: VecEnv, seed: int) -> torch.Tensor:
+    """Global returns ``[B]`` of one greedy episode in each of ``env``'s copies."""
+    actor.reset(env.num_envs)
+    batch = collect_episodes(env, lambda obs, state, t: actor(obs), seed=seed)
+    return batch.rewards.sum((1, 2))
+
+
+def train(
+    config: TrainConfig, out: str | Path, resume: bool = False, show_progress: bool = True
+) -> TrainResult:
+    """Train ``config.alg`` over ``config.partition`` for ``config.steps`` env steps into ``out``."""
+    out = Path(out)
+    checkpoint_path, final_path = out / "checkpoint.pt", out / "final.pt"
+    saved = prepare_output(config, out, resume)
+    run = build_run(config)
+    columns = metric_columns(len(run.partition))
+    log = MetricsLog(out / "metrics.csv", columns)
+    state = Progress(next_log=config.log_interval, next_checkpoint=config.checkpoint_interval)
+    if saved is not None:
+        state = restore(run, saved)
+        log.start(keep_rows=state.rows)
+        state.finished = state.t_env >= config.steps  # a longer --steps continues a finished run
+    else:
+        log.start()
+        write_text(out / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
+        reset_window(state)
+    board = tensorboard_writer(out, state.t_env)
+    actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
+    started = time.perf_counter() - state.wall_s
+    bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
+    bar.update(min(state.t_env, config.steps))
+    try:
+        while state.t_env < config.steps:
+            epsilon = epsilon_at(state.t_env, config.epsilon_start, config.epsilon_finish,
+                                 config.epsilon_anneal_steps)  # fmt: skip
+            actor.reset(config.num_envs)
+            batch = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
+            steps = int(batch.mask.sum())
+            state.t_env += steps
+            state.episodes += batch.size
+            run.buffer.insert(batch)
+            add_episodes(state.window, batch, run.learner.member)
+            if len(run.buffer) >= config.batch_size:
+                for _ in range(config.updates_per_iteration):
+                    losses = update(run, state)
+                    add_losses(state.window, losses)
+            bar.update(min(state.t_env, config.steps) - bar.n)
+            state.wall_s = time.perf_counter() - started
+            if state.t_env >= state.next_log or state.t_env >= config.steps:
+                row = log_row(run, state, actor, epsilon)
+                log.append(row)
+                state.rows = log.rows
+                write_board(board, row)
+                bar.set_postfix(ret=f"{row['return_mean']:.3g}", test=f"{row['test_return_mean']:.3g}",
+                                sps=f"{row['env_steps_per_s']:,.0f}")  # fmt: skip
+                while state.next_log <= state.t_env:
+                    state.next_log += config.log_interval
+                reset_window(state)
+            if state.t_env >= config.steps:
+                state.finished = True
+            if state.t_env >= state.next_checkpoint or state.finished:
+                save_checkpoint(checkpoint_path, snapshot(run, state))
+                while state.next_checkpoint <= state.t_env:
+                    state.next_checkpoint += config.checkpoint_interval
+    except TrainingDiverged as error:
+        where = (f"the last good checkpoint is {checkpoint_path}" if checkpoint_path.is_file()
+                 else "no checkpoint had been written yet")  # fmt: skip
+        raise TrainingDiverged(f"training diverged at t_env {state.t_env}: {error}; {where}") from None
+    finally:
+        bar.close()
+        if board is not None:
+            board.close()
+    save_checkpoint(final_path, trained_policy(run))
+    return result(out, state)
+
+
+def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, Any] | None:
+    """Check ``out`` fits the request; the checkpoint to resume from, if any."""
+    existing = [n for n in ("metrics.csv", "checkpoint.pt", "final.pt") if (out / n).exists()]
+    if out.exists() and not out.is_dir():
+        raise InvalidInput(f"--out {out} exists and is not a directory")
+    if not resume:
+        if existing:
+            raise InvalidInput(f"{out} already holds a run ({', '.join(existing)}); pass --resume to continue "
+                               "it or choose another --out")  # fmt: skip
+        return None
+    if not (out / "checkpoint.pt").is_file():
+        return None  # killed before its first checkpoint: start again
+    saved = load_checkpoint(out / "checkpoint.pt")
+    before = {k: v for k, v in saved["config"].items() if k != "steps"}
+    now = {k: v for k, v in config.to_dict().items() if k != "steps"}
+    for key in now:
+        if before.get(key) != now[key]:
+            raise InvalidInput(f"--resume: the run in {out} has {key}={before.get(key)!r}, not {now[key]!r}; "
+                               "resume with the settings it was started with")  # fmt: skip
+    return saved
+
+
+def update(run: Run, state: Progress) -> dict[str, float]:
+    batch = run.buffer.sample(run.config.batch_size, run.generator)
+    losses = run.learner.update(batch, run.generator)
+    state.updates += 1
+    return losses
+
+
+def reset_window(state: Progress) -> None:
+    state.window = {"episodes": 0, "return": 0.0, "blocks": None, "losses": {}, "t_env": state.t_env,
+                    "wall_s": state.wall_s}  # fmt: skip
+
+
+def add_episodes(window: dict[str, Any], batch: EpisodeBatch, member: torch.Tensor) -> None:
+    per_block = (batch.rewards.sum(1) @ member).sum(0)  # [K] summed over the batch's episodes
+    window["episodes"] += batch.size
+    window["return"] += float(per_block.sum())
+    blocks = per_block.tolist()
+    window["blocks"] = (
+        blocks if window["blocks"] is None else [a + b for a, b in zip(window["blocks"], blocks)]
+    )
+
+
+def add_losses(window: dict[str, Any], losses: dict[str, float]) -> None:
+    for key, value in losses.items():
+        total, count = window["losses"].get(key, (0.0, 0))
+        window["losses"][key] = (total + value, count + 1)
+
+
+def log_row(run: Run, state: Progress, actor: AgentActor, epsilon: float) -> dict[str, Any]:
+    w = state.window
+    n = max(w["episodes"], 1)
+    test = greedy_returns(actor, run.test_env, test_seed(run.config, state.tests))
+    state.tests += 1
+    elapsed = state.wall_s - w["wall_s"]
+    row: dict[str, Any] = {
+        "t_env": state.t_env,
+        "episodes": state.episodes,
+        "updates": state.updates,
+        "wall_s": round(state.wall_s, 3),
+        "return_mean": w["return"] / n,
+        "test_return_mean": float(test.mean()),
+        "epsilon": epsilon,
+        "env_steps_per_s": round((state.t_env - w["t_env"]) / max(elapsed, 1e-9), 1),
+    }
+    for k, total in enumerate(w["blocks"] or []):
+        row[f"block_return_{k}"] = total / n
+    for key, (total, count) in w["losses"].items():
+        row[key] = total / count
+    return row
+
+
+def snapshot(run: Run, state: Progress) -> dict[str, Any]:
+    """Everything a resumed run needs to continue exactly."""
+    return {
+        **trained_policy(run),
+        "learner": learner_state(run.learner),
+        "progress": dataclasses.asdict(state),
+        "buffer": run.buffer.state_dict(),
+        "generator": run.generator.get_state(),
+        "env_generator": run.env.generator.get_state(),
+    }
+
+
+def trained_policy(run: Run) -> dict[str, Any]:
+    """What evaluation and rendering need: the config, the task and the network weights."""
+    return {
+        "config": run.config.to_dict(),
+        "task": dataclasses.asdict(run.task),
+        "learner": {name: m.state_dict() for name, m in run.learner.modules().items()},
+    }
+
+
+def restore(run: Run, saved: dict[str, Any]) -> Progress:
+    load_learner_state(run.learner, saved["learner"])
+    run.buffer.load_state_dict(saved["buffer"])
+    run.generator.set_state(saved["generator"])
+    run.env.generator.set_state(saved["env_generator"])
+    return Progress(**saved["progress"])
+
+
+def result(out: Path, state: Progress) -> TrainResult:
+    last = _last_test_return(out / "metrics.csv")
+    return TrainResult(out, state.t_env, state.episodes, state.updates, last, state.wall_s)
+
+
+def _last_test_return(path: Path) -> float:
+    lines = path.read_text().splitlines()
+    if len(lines) < 2:
+        return float("nan")
+    header, last = lines[0].split(","), lines[-1].split(",")
+    value = last[header.index("test_return_mean")]
+    return float(value) if value else float("nan")
+
+
+def tensorboard_writer(out: Path, t_env: int) -> Any:
+    """TensorBoard events beside metrics.csv when tensorboard is installed (optional)."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(out / "tensorboard"), purge_step=t_env or None)
+
+
+def write_board(board: Any, row: dict[str, Any]) -> None:
+    if board is None:
+        return
+    for key, value in row.items():
+        if key not in ("t_env",) and isinstance(value, (int, float)):
+            board.add_scalar(key, value, row["t_env"])

@@ -1,0 +1,180 @@
+"""The training run: outputs, determinism, kill-then-resume, divergence and bad input."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from locfacmac.checkpoint import load_checkpoint
+from locfacmac.metrics_log import TIMING_COLUMNS
+from studies.cli import main
+
+SMALL = ["--env", "hallway", "--env-arg", "groups=[[0,1],[2,3,4]]", "--env-arg", "chain_length=3",
+         "--env-arg", "episode_limit=12"]  # fmt: skip
+QUICK = ["--set", "batch_size=8", "--set", "log_interval=150", "--set", "checkpoint_interval=100",
+         "--set", "test_episodes=4", "--set", "buffer_episodes=64", "--set", "epsilon_anneal_steps=500"]  # fmt: skip
+
+
+def train_cli(out, *extra, steps=600, alg="locfacmac"):
+    main(["train", *SMALL, "--alg", alg, "--steps", str(steps), "--num-envs", "8", "--quiet", "--out", str(out),
+          *QUICK, *extra])  # fmt: skip
+
+
+def metrics_without_timing(path):
+    rows = list(csv.DictReader(open(path)))
+    return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS} for row in rows]
+
+
+def run_error(capsys, argv):
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and len(err.splitlines()) == 1
+    return err
+
+
+def test_train_writes_config_metrics_checkpoint_and_final(tmp_path, capsys):
+    train_cli(tmp_path / "run")
+    files = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"config.yaml", "metrics.csv", "checkpoint.pt", "final.pt"} <= files
+    assert not [f for f in files if f.endswith(".tmp")]
+    header = (tmp_path / "run/metrics.csv").read_text().splitlines()[0].split(",")
+    for column in ("t_env", "wall_s", "return_mean", "block_return_0", "block_return_1", "test_return_mean",
+                   "critic_loss", "actor_loss", "env_steps_per_s"):  # fmt: skip
+        assert column in header
+    rows = list(csv.DictReader(open(tmp_path / "run/metrics.csv")))
+    assert int(rows[-1]["t_env"]) >= 600 and len(rows) >= 4
+    for row in rows:  # the block returns split the global return exactly
+        total = float(row["block_return_0"]) + float(row["block_return_1"])
+        assert abs(total - float(row["return_mean"])) < 1e-6
+    import yaml
+
+    config = yaml.safe_load(open(tmp_path / "run/config.yaml"))
+    assert config["partition"] == "groups" and config["batch_size"] == 8 and config["critic_lr"] == 0.0005
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_same_seed_same_metrics_and_another_seed_differs(tmp_path):
+    train_cli(tmp_path / "a")
+    train_cli(tmp_path / "b")
+    train_cli(tmp_path / "c", "--seed", "1")
+    a, b, c = (metrics_without_timing(tmp_path / n / "metrics.csv") for n in "abc")
+    assert a == b
+    assert a != c
+
+
+def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
+    train_cli(tmp_path / "whole", steps=1200)
+    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "locfacmac", "--steps", "1200",
+            "--num-envs", "8", "--quiet", "--out", str(tmp_path / "cut"), *QUICK]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (tmp_path / "cut/checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)  # somewhere past the first checkpoint, not at a clean boundary
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "cut/final.pt").exists(), "the run finished before it was killed; make it longer"
+    killed_at = load_checkpoint(tmp_path / "cut/checkpoint.pt")["progress"]["t_env"]
+    assert 0 < killed_at < 1200
+    subprocess.run([*argv, "--resume"], env=env, check=True, capture_output=True)
+    whole = metrics_without_timing(tmp_path / "whole/metrics.csv")
+    assert metrics_without_timing(tmp_path / "cut/metrics.csv") == whole
+    w = torch.load(tmp_path / "whole/final.pt", weights_only=True)["learner"]["policy"]
+    c = torch.load(tmp_path / "cut/final.pt", weights_only=True)["learner"]["policy"]
+    assert all(torch.equal(w[k], c[k]) for k in w)
+
+
+def test_resume_of_a_finished_run_changes_nothing_and_other_settings_are_refused(tmp_path, capsys):
+    train_cli(tmp_path / "run")
+    before = (tmp_path / "run/metrics.csv").read_text()
+    train_cli(tmp_path / "run", "--resume")
+    assert (tmp_path / "run/metrics.csv").read_text() == before
+    err = run_error(capsys, ["train", *SMALL, "--alg", "lomaq", "--steps", "600", "--out", str(tmp_path / "run"),
+                             *QUICK, "--resume"])  # fmt: skip
+    assert "alg='locfacmac', not 'lomaq'" in err
+    err = run_error(capsys, ["train", *SMALL, "--out", str(tmp_path / "run")])
+    assert "already holds a run" in err and "--resume" in err
+
+
+def test_a_diverging_run_stops_with_exit_2_and_keeps_its_last_good_checkpoint(tmp_path, capsys):
+    err = run_error(capsys, ["train", *SMALL, "--alg", "qmix", "--steps", "5000", "--num-envs", "8", "--quiet",
+                             "--out", str(tmp_path / "run"), *QUICK, "--set", "checkpoint_interval=20",
+                             "--set", "critic_lr=1e30"])  # fmt: skip
+    assert err.startswith("error: training diverged at t_env") and "last good checkpoint" in err
+    saved = load_checkpoint(tmp_path / "run/checkpoint.pt")
+    for weights in saved["learner"]["policy"].values():
+        assert torch.isfinite(weights).all()
+    assert not (tmp_path / "run/final.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--alg", "maddpg"], "unknown algorithm 'maddpg'; valid algorithms are iql, vdn, qmix"),
+        (["--kappa", "-1"], "kappa must be a non-negative integer, got -1"),
+        (["--partition", "single", "--alg", "iql"], "iql always uses the partition 'singletons'"),
+        (["--set", "batch_sise=3"], "unknown setting 'batch_sise'; valid settings are"),
+        (["--set", "gamma=1.5"], "gamma must be a number in [0, 1], got 1.5"),
+        (["--partition", "quads"], "partition 'quads': expected one of single, singletons, groups, true"),
+    ],
+)
+def test_bad_options_give_one_line_and_exit_2_and_write_nothing(tmp_path, capsys, extra, message):
+    err = run_error(capsys, ["train", *SMALL, "--out", str(tmp_path / "run"), *extra])
+    assert message in err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    ("blocks", "message"),
+    [
+        ([[0, 1], [1, 2, 3, 4]], "partition blocks overlap: agents [1]"),
+        ([[0, 1], [2, 3]], "partition misses agents [4]"),
+        ([[0, 1], [2, 3, 4, 7]], "partition names agents [7] that do not exist (agents are 0..4)"),
+    ],
+)
+def test_bad_partitions_are_refused_by_name(tmp_path, capsys, blocks, message):
+    spec = tmp_path / "p.json"
+    spec.write_text(json.dumps({"blocks": blocks}))
+    err = run_error(capsys, ["train", *SMALL, "--partition", str(spec), "--out", str(tmp_path / "run")])
+    assert message in err and not (tmp_path / "run").exists()
+
+
+def test_a_graph_whose_nodes_are_not_the_agents_is_refused(tmp_path, capsys):
+    graph = tmp_path / "g.csv"
+    graph.write_text("source,target\n0,1\n3,9\n")
+    err = run_error(capsys, ["train", *SMALL, "--graph", str(graph), "--out", str(tmp_path / "run")])
+    assert "graph nodes must be the agents 0..4: unknown nodes [9]" in err
+
+
+def test_partition_from_a_partitions_json_candidate(tmp_path):
+    spec = tmp_path / "partitions.json"
+    spec.write_text(json.dumps({"n_agents": 5, "kappa": 1, "candidates": [
+        {"blocks": [[0, 1, 2, 3, 4]]}, {"blocks": [[0], [1, 2], [3, 4]]}]}))  # fmt: skip
+    train_cli(tmp_path / "run", "--partition", f"{spec}#1", "--alg", "lomaq", steps=200)
+    task = load_checkpoint(tmp_path / "run/final.pt")["task"]
+    assert [list(b) for b in task["blocks"]] == [[0], [1, 2], [3, 4]]
+    # kappa 1 over the true (group) graph {0,1},{2,3,4}
+    assert [list(h) for h in task["neighbourhoods"]] == [[0, 1], [0, 1, 2, 3, 4], [2, 3, 4]]
+
+
+def test_evaluate_and_render_a_checkpoint(tmp_path, capsys):
+    train_cli(tmp_path / "run", steps=300)
+    capsys.readouterr()
+    main(["evaluate", "--checkpoint", str(tmp_path / "run/final.pt"), "--episodes", "20"])
+    out = capsys.readouterr().out
+    assert out.startswith("greedy return over 20 episodes:") and "95% CI" in out
+    main(["envs", "render", "--checkpoint", str(tmp_path / "run/final.pt"), "--out", str(tmp_path / "p.gif"),
+          "--frames", "5"])  # fmt: skip
+    assert (tmp_path / "p.gif").read_bytes()[:6] == b"GIF89a"
+    capsys.readouterr()
+    err = run_error(capsys, ["evaluate", "--checkpoint", str(tmp_path / "run/config.yaml")])
+    assert "not a readable checkpoint" in err
