@@ -127,17 +127,40 @@ class EpisodeBuffer:
         )
 
     def state_dict(self) -> dict:
-        """The held episodes, cut to the longest of them (beyond it every held slot is zeros)."""
-        held = torch.arange(self.count)
-        T = max(int(self.storage.mask[: self.count].sum(1).max()), 1) if self.count else 1
-        batch = self._slice(held, T)
-        data = {f.name: getattr(batch, f.name) for f in fields(EpisodeBatch)}
-        return {"data": data, "cursor": self.cursor, "count": self.count}
+        """The held episodes packed to the steps they had (a checkpoint costs the steps
+        stored, not ``capacity * episode_limit``).  What lies past an episode's end is
+        never read by the learners, so it is not kept."""
+        n, s = self.count, self.storage
+        lengths = s.mask[:n].sum(1).long()  # [n]
+        observed, acted = self._rows(lengths)
+        data = {
+            "obs": _packed(s.obs[:n], observed),
+            "state": _packed(s.state[:n], observed),
+            **{name: _packed(getattr(s, name)[:n], acted) for name in ("actions", "rewards", "terminated")},
+        }
+        return {"lengths": lengths, "data": data, "cursor": self.cursor, "count": n}
 
     def load_state_dict(self, saved: dict) -> None:
-        n = saved["count"]
+        n, s = saved["count"], self.storage
+        lengths = saved["lengths"]
+        observed, acted = self._rows(lengths)
+        for f in fields(EpisodeBatch):
+            getattr(s, f.name)[:n] = 0
         for name, value in saved["data"].items():
-            stored = getattr(self.storage, name)
-            stored[:n, : value.shape[1]] = value
-            stored[:n, value.shape[1] :] = 0
+            rows = observed if name in ("obs", "state") else acted
+            target = getattr(s, name)[:n]
+            target.view(-1, *target.shape[2:]).index_copy_(0, rows, value)
+        s.mask[:n] = (torch.arange(s.mask.shape[1])[None, :] < lengths[:, None]).float()
         self.cursor, self.count = saved["cursor"], n
+
+    def _rows(self, lengths: Tensor) -> tuple[Tensor, Tensor]:
+        """Flat rows of the held slots' observations (t <= length) and steps (t < length)."""
+        T = self.storage.mask.shape[1]
+        t = torch.arange(T + 1)[None, :]
+        observed = (t <= lengths[:, None]).flatten().nonzero().squeeze(1)
+        acted = (t[:, :T] < lengths[:, None]).flatten().nonzero().squeeze(1)
+        return observed, acted
+
+
+def _packed(x: Tensor, rows: Tensor) -> Tensor:
+    return x.reshape(-1, *x.shape[2:]).index_select(0, rows)

@@ -61,12 +61,11 @@ class GroupedGRUCell(nn.Module):
     def step_gates(gi: Tensor, gh: Tensor, h: Tensor) -> Tensor:
         """The gate equations from the input gates ``gi`` and hidden gates ``gh``; a sequence's
         input gates can then be computed for all time steps in one call."""
-        i_r, i_z, i_n = gi.chunk(3, -1)
-        h_r, h_z, h_n = gh.chunk(3, -1)
-        reset = torch.sigmoid(i_r + h_r)
-        update = torch.sigmoid(i_z + h_z)
-        candidate = torch.tanh(i_n + reset * h_n)
-        return (1 - update) * candidate + update * h
+        H = h.shape[-1]
+        # reset and update gates in one sigmoid; h' = n + z * (h - n) is (1 - z) * n + z * h
+        reset, update = torch.sigmoid(gi[..., : 2 * H] + gh[..., : 2 * H]).chunk(2, -1)
+        candidate = torch.tanh(torch.addcmul(gi[..., 2 * H :], reset, gh[..., 2 * H :]))
+        return torch.addcmul(candidate, update, h - candidate)
 
 
 class RecurrentAgents(nn.Module):

@@ -47,15 +47,27 @@ def test_buffer_is_a_ring_and_samples_distinct_trimmed_episodes():
     assert len(rows) == 5, "episodes are sampled without replacement"
 
 
-def test_buffer_state_round_trip_gives_the_same_samples():
-    env = make_env("bcn", num_envs=3, seed=0, rows=1, cols=2, episode_limit=5, autoreset_mode="disabled")
-    buffer = EpisodeBuffer(4, 5, 2, env.obs_dim, env.state_dim)
-    buffer.insert(collect_episodes(env, lambda o, s, t: env.random_actions()))
-    copy = EpisodeBuffer(4, 5, 2, env.obs_dim, env.state_dim)
-    copy.load_state_dict(buffer.state_dict())
-    a = buffer.sample(2, torch.Generator().manual_seed(3))
-    b = copy.sample(2, torch.Generator().manual_seed(3))
-    assert torch.equal(a.obs, b.obs) and torch.equal(a.rewards, b.rewards)
+def test_buffer_state_round_trip_keeps_every_step_of_every_episode_and_nothing_past_them():
+    env = make_env("hallway", num_envs=6, seed=0, groups=[[0, 1], [2]], chain_length=2, episode_limit=30,
+                   autoreset_mode="disabled")  # fmt: skip
+    buffer = EpisodeBuffer(8, 30, 3, env.obs_dim, env.state_dim)
+    gen = torch.Generator().manual_seed(2)
+    for _ in range(2):
+        buffer.insert(collect_episodes(env, lambda o, s, t: env.random_actions(gen)))
+    saved = buffer.state_dict()
+    stored_steps = int(buffer.storage.mask[:8].sum())
+    assert saved["data"]["actions"].shape[0] == stored_steps < 8 * 30, (
+        "only the steps that happened are saved"
+    )
+    copy = EpisodeBuffer(8, 30, 3, env.obs_dim, env.state_dim)
+    copy.load_state_dict(saved)
+    a = buffer.sample(8, torch.Generator().manual_seed(3))
+    b = copy.sample(8, torch.Generator().manual_seed(3))
+    assert torch.equal(a.mask, b.mask) and torch.equal(a.terminated, b.terminated)
+    seen = torch.cat([torch.ones(8, 1), a.mask], 1)[..., None, None]  # observations up to each episode's end
+    assert torch.equal(a.obs * seen, b.obs) and torch.equal(a.state * seen[..., 0], b.state)
+    assert torch.equal(a.rewards, b.rewards) and torch.equal(a.actions * a.mask[..., None].long(), b.actions)
+    assert (copy.cursor, len(copy)) == (buffer.cursor, len(buffer))
 
 
 def test_collection_needs_disabled_autoreset():

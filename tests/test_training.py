@@ -178,3 +178,22 @@ def test_evaluate_and_render_a_checkpoint(tmp_path, capsys):
     capsys.readouterr()
     err = run_error(capsys, ["evaluate", "--checkpoint", str(tmp_path / "run/config.yaml")])
     assert "not a readable checkpoint" in err
+
+
+def test_config_file_then_options_then_set(tmp_path):
+    (tmp_path / "c.yaml").write_text("alg: lomaq\nkappa: 0\nbatch_size: 4\nsteps: 100\n")
+    train_cli(tmp_path / "run", "--config", str(tmp_path / "c.yaml"), "--kappa", "1", "--set", "batch_size=6",
+              steps=200, alg="lomaq")  # fmt: skip
+    import yaml
+
+    config = yaml.safe_load(open(tmp_path / "run/config.yaml"))
+    assert (config["alg"], config["kappa"], config["batch_size"], config["steps"]) == ("lomaq", 1, 6, 200)
+    assert config["target_update_rate"] == 0.01  # the value learner's default
+
+
+def test_a_config_file_that_is_not_a_mapping_is_refused(tmp_path, capsys):
+    (tmp_path / "c.yaml").write_text("- 1\n- 2\n")
+    err = run_error(
+        capsys, ["train", *SMALL, "--config", str(tmp_path / "c.yaml"), "--out", str(tmp_path / "r")]
+    )
+    assert "expected a mapping of config fields" in err
