@@ -13,8 +13,6 @@ from locfacmac.errors import InvalidInput
 from partitioning.errors import PartitionError
 
 LATER = {
-    "discover": ("discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
-                 "the depgraph work"),
     "partition": ("propose, score and rank partitions of the agents from a graph or xi matrix",
                   "the partitioning work"),
     "study": ("run a grid of training runs end to end and write a report with figures",
@@ -105,6 +103,26 @@ def build_parser() -> Parser:
     tour.add_argument("--seed", type=int, default=0)
 
     add_train_parser(commands)
+    discover = commands.add_parser(
+        "discover", help="discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
+        description="Train independent Q-learners and, beside them, a pairwise critic for every ordered "
+        "pair of agents; xi_ij = max_{a_i} Var_{a_j} q_i^j measures agent j's influence on agent i. "
+        "Writes xi, the thresholded graph in several formats, a heatmap and discovery.json into --out.",
+    )  # fmt: skip
+    add_env_options(discover)
+    discover.add_argument("--steps", type=int, default=40_000, help="env steps of training (default 40000)")
+    discover.add_argument(
+        "--num-envs", type=int, default=8, help="episodes collected side by side (default 8)"
+    )
+    discover.add_argument("--mode", default="batched", choices=["batched", "sequential"],
+                          help="all pair critics in one network (default) or one pair at a time, as Algorithm 2")  # fmt: skip
+    discover.add_argument("--threshold", default="otsu",
+                          help="a number, quantile:Q, topk:K, otsu (default: Otsu on log xi) or gap")  # fmt: skip
+    discover.add_argument("--symmetrise", default="max", help="max (default), mean or min of xi_ij and xi_ji")
+    discover.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                          help="any other discovery setting, e.g. --set batch_size=64 (repeatable)")  # fmt: skip
+    discover.add_argument("--out", required=True, help="output folder")
+    discover.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95% confidence interval",
                                    description="Run a trained policy greedily for --episodes episodes (side by "
                                    "side) and print the mean global return with a 95% confidence interval.")  # fmt: skip
@@ -187,6 +205,30 @@ def run_train(args: argparse.Namespace) -> None:
     result = train(config, args.out, resume=args.resume, show_progress=not args.quiet)
     print(f"{config.alg} on {config.env}: {result.t_env} env steps, {result.updates} updates in "
           f"{result.wall_s:.1f} s; last greedy test return {result.test_return_mean:.4g}; wrote {result.out}")  # fmt: skip
+
+
+def run_discover(args: argparse.Namespace) -> None:
+    from depgraph.discovery import discover, discover_config
+    from depgraph.graph import SYMMETRISE_RULES, Threshold
+    from depgraph.report import write_discovery
+    from locfacmac.envs import make_env
+
+    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), "steps": args.steps,
+                 "seed": args.seed, "num_envs": args.num_envs, "mode": args.mode, "threshold": args.threshold,
+                 "symmetrise": args.symmetrise, **parse_pairs(args.set, "--set")}  # fmt: skip
+    config = discover_config(overrides)
+    Threshold.parse(config.threshold)
+    if config.symmetrise not in SYMMETRISE_RULES:
+        raise InvalidInput(
+            f"--symmetrise must be one of {', '.join(SYMMETRISE_RULES)}, got {config.symmetrise!r}"
+        )
+    env = make_env(config.env, **config.env_args)
+    found = discover(config, show_progress=not args.quiet)
+    summary = write_discovery(args.out, config, found, env.true_graph(), getattr(env, "reward_groups", None))
+    r = summary["recovery"]
+    print(f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
+          f"{found.wall_s:.1f} s; against the true graph precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
+          f"f1 {r['f1']:.2f}, roc_auc {r['roc_auc']:.2f}; wrote {args.out}")  # fmt: skip
 
 
 def run_evaluate(args: argparse.Namespace) -> None:
@@ -275,6 +317,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_envs(args)
         elif args.command == "train":
             run_train(args)
+        elif args.command == "discover":
+            run_discover(args)
         elif args.command == "evaluate":
             run_evaluate(args)
         else:

@@ -1,0 +1,95 @@
+"""Writing a discovered xi matrix and graph in formats other tools read, and reading graphs back.
+
+Written (each atomically): ``xi.npy``; ``xi.csv`` and ``adjacency.csv`` (agent labels on
+both axes); ``graph.graphml``; ``graph.json`` (networkx node-link); ``edges.csv``
+(``source,target,weight``); ``edge_index.pt``, PyTorch-Geometric style: ``{"edge_index":
+LongTensor [2, 2E]`` with both directions of every edge, ``"edge_weight": [2E],
+"num_nodes": N}``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+import torch
+
+from locfacmac.files import atomic_path, write_text
+from partitioning import PartitionError
+from partitioning.graph_io import graph_from_adjacency, read_graph
+
+
+def agent_labels(n: int) -> list[str]:
+    return [f"agent_{i}" for i in range(n)]
+
+
+def labelled_csv(matrix: np.ndarray) -> str:
+    labels = agent_labels(matrix.shape[0])
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(["", *labels])
+    for label, row in zip(labels, matrix):
+        writer.writerow([label, *(repr(float(x)) for x in row)])
+    return out.getvalue()
+
+
+def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str, Path]:
+    """Every export of ``xi`` and ``graph`` into ``out``; returns name -> path."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    n = xi.shape[0]
+    paths = {}
+    with atomic_path(out / "xi.npy") as tmp:
+        with open(tmp, "wb") as handle:
+            np.save(handle, xi)
+    paths["xi.npy"] = out / "xi.npy"
+    paths["xi.csv"] = write_text(out / "xi.csv", labelled_csv(xi))
+    adjacency = nx.to_numpy_array(graph, nodelist=range(n), weight="weight")
+    paths["adjacency.csv"] = write_text(out / "adjacency.csv", labelled_csv(adjacency))
+    with atomic_path(out / "graph.graphml") as tmp:
+        nx.write_graphml(graph, tmp)
+    paths["graph.graphml"] = out / "graph.graphml"
+    data = nx.node_link_data(graph, edges="edges")
+    paths["graph.json"] = write_text(out / "graph.json", json.dumps(data, indent=1))
+    rows = ["source,target,weight"] + [f"{u},{v},{w!r}" for u, v, w in sorted(graph.edges(data="weight"))]
+    paths["edges.csv"] = write_text(out / "edges.csv", "\n".join(rows) + "\n")
+    with atomic_path(out / "edge_index.pt") as tmp:
+        torch.save(edge_index(graph), tmp)
+    paths["edge_index.pt"] = out / "edge_index.pt"
+    return paths
+
+
+def edge_index(graph: nx.Graph) -> dict[str, object]:
+    """PyTorch-Geometric's layout: both directions of every undirected edge."""
+    edges = sorted((int(u), int(v), float(w)) for u, v, w in graph.edges(data="weight", default=1.0))
+    src = [u for u, v, _ in edges] + [v for u, v, _ in edges]
+    dst = [v for u, v, _ in edges] + [u for u, v, _ in edges]
+    weights = [w for *_, w in edges] * 2
+    return {"edge_index": torch.tensor([src, dst], dtype=torch.long).view(2, -1),
+            "edge_weight": torch.tensor(weights, dtype=torch.float64), "num_nodes": graph.number_of_nodes()}  # fmt: skip
+
+
+def load_graph(path: str | Path, n_agents: int | None = None) -> nx.Graph:
+    """A dependency graph from any format the exports use or other tools write (GraphML,
+    GEXF, node-link JSON, edge-list CSV, adjacency ``.npy``/``.csv``, ``edge_index.pt``);
+    with ``n_agents``, its nodes must be the agents 0..n_agents-1."""
+    path = Path(path)
+    if path.suffix.lower() != ".pt":
+        return read_graph(path, n_agents)
+    try:
+        data = torch.load(path, weights_only=True)
+        index, weight, n = data["edge_index"], data.get("edge_weight"), int(data["num_nodes"])
+    except Exception as error:  # a foreign or truncated file
+        raise PartitionError(f"{path}: not an edge_index file ({type(error).__name__})") from None
+    matrix = np.zeros((n, n))
+    w = weight.tolist() if weight is not None else [1.0] * index.shape[1]
+    for (u, v), value in zip(index.t().tolist(), w):
+        matrix[u, v] = value
+    graph = graph_from_adjacency(matrix, str(path))
+    if n_agents is not None and n != n_agents:
+        raise PartitionError(f"{path}: graph nodes must be the agents 0..{n_agents - 1}: it has {n} nodes")
+    return graph

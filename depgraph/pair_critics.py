@@ -1,0 +1,72 @@
+"""All N(N-1) pairwise critics q_i^j in one batched network, and xi from them (paper Algorithm 2).
+
+q_i^j(tau_i, tau_j, a_i, a_j) is agent i's value with agent j's action made explicit: a
+table over (a_i, a_j).  Algorithm 2 trains one pair at a time; here every ordered pair
+(i, j), i != j, is one group of a grouped MLP, so all of them train from the same replay
+batches in one call.  A history tau_i is summarised by agent i's observation and last
+action (the inputs of the agents' recurrent nets at that step).
+
+Target: agent i's *local* reward plus the discounted target pair critic at the next
+step, where i and j take their independent learners' greedy actions g',
+
+    y_ij = r_i + gamma * (1 - term) * q_i^j'(tau_i', tau_j', g_i', g_j'),
+
+an evaluation of the independent learners' greedy policies.  It bootstraps from the
+pair critic itself (which sees j's observation), not from i's own value: an action of j
+often reaches i only after a few steps (a push moves a cart's neighbour through the
+spring one step later), which a one-step target valued by i's own observation misses.
+
+xi_ij = max_{a_i} Var_{a_j} q_i^j(., a_i, a_j), averaged over the valid steps of replay
+batches (the arithmetic mean over states; no normalisation: thresholds work on log
+values, so a common scale does not matter).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from locfacmac.networks import GroupedLinear
+
+
+def ordered_pairs(n_agents: int) -> Tensor:
+    """``[P, 2]`` all (i, j) with i != j, row-major (P = N(N-1))."""
+    i, j = torch.meshgrid(torch.arange(n_agents), torch.arange(n_agents), indexing="ij")
+    keep = i != j
+    return torch.stack([i[keep], j[keep]], 1)
+
+
+class PairCritics(nn.Module):
+    """``q [P, R, A, A]`` for the pairs ``pairs [P, 2]`` from per-agent inputs ``[R, N, in]``."""
+
+    def __init__(self, pairs: Tensor, input_dim: int, n_actions: int, hidden: int = 64) -> None:
+        super().__init__()
+        self.register_buffer("pairs", pairs.clone())
+        P, A = pairs.shape[0], n_actions
+        self.n_actions = A
+        self.layers = nn.ModuleList([GroupedLinear(P, 2 * input_dim, hidden), GroupedLinear(P, hidden, hidden),
+                                     GroupedLinear(P, hidden, A * A)])  # fmt: skip
+
+    def forward(self, inputs: Tensor) -> Tensor:
+        mine = inputs.index_select(1, self.pairs[:, 0]).transpose(0, 1)  # [P, R, in]
+        theirs = inputs.index_select(1, self.pairs[:, 1]).transpose(0, 1)
+        x = torch.relu(self.layers[0].grouped(torch.cat([mine, theirs], -1)))
+        x = torch.relu(self.layers[1].grouped(x))
+        A = self.n_actions
+        return self.layers[2].grouped(x).view(x.shape[0], x.shape[1], A, A)  # [P, R, a_i, a_j]
+
+
+def pair_td_loss(q: Tensor, pairs: Tensor, actions: Tensor, targets: Tensor) -> Tensor:
+    """Mean over pairs and rows of ``(y_ij - q_i^j(a_i, a_j))^2``.
+
+    ``q [P, R, A, A]``, ``actions [R, N]``, ``targets [P, R]``."""
+    A = q.shape[-1]
+    a_i = actions.index_select(1, pairs[:, 0]).t()  # [P, R]
+    a_j = actions.index_select(1, pairs[:, 1]).t()
+    chosen = q.reshape(*q.shape[:2], A * A).gather(-1, (a_i * A + a_j)[..., None]).squeeze(-1)  # [P, R]
+    return ((chosen - targets.detach()) ** 2).mean()
+
+
+def influence(q: Tensor) -> Tensor:
+    """``max_{a_i} Var_{a_j} q`` per pair and row: ``[P, R, A, A] -> [P, R]`` (population variance)."""
+    return q.var(-1, unbiased=False).amax(-1)

@@ -1,0 +1,78 @@
+"""Everything ``locfac discover`` writes: xi, the graph in every export format, the xi
+heatmap, the graph drawing and ``discovery.json`` (settings, threshold, recovery)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+import numpy as np
+from matplotlib.patches import Rectangle
+
+from depgraph.discovery import DiscoverConfig, Discovery
+from depgraph.exports import write_exports
+from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
+from locfacmac.envs.drawing import new_figure
+from locfacmac.envs.tour import draw_graph
+from locfacmac.files import atomic_path, write_text
+
+
+def draw_heatmap(xi: np.ndarray, truth: nx.Graph, path: str | Path, title: str) -> Path:
+    """xi as a heatmap, values annotated, a colour bar, the true graph's edges outlined."""
+    n = xi.shape[0]
+    size = 2.5 + 0.45 * n
+    fig = new_figure(size + 1.0, size, dpi=100)
+    ax = fig.add_axes((0.12, 0.1, 0.7, 0.8))
+    shown = np.ma.masked_where(np.eye(n, dtype=bool), xi)
+    image = ax.imshow(shown, cmap="viridis")
+    fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="xi_ij")
+    if n <= 16:
+        top = float(xi.max()) or 1.0
+        for i in range(n):
+            for j in range(n):
+                if i != j:
+                    ax.text(j, i, f"{xi[i, j]:.2g}", ha="center", va="center", fontsize=6,
+                            color="black" if xi[i, j] > 0.6 * top else "white")  # fmt: skip
+    for u, v in truth.edges:
+        for a, b in ((u, v), (v, u)):
+            ax.add_patch(Rectangle((b - 0.5, a - 0.5), 1, 1, fill=False, edgecolor="#ff4136", linewidth=1.6))
+    ax.set_xticks(range(n))
+    ax.set_yticks(range(n))
+    ax.set_xlabel("j (whose action)", fontsize=8)
+    ax.set_ylabel("i (whose value)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title(f"{title}\nred outline: edges of the true graph", fontsize=9)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    return Path(path)
+
+
+def write_discovery(out: str | Path, config: DiscoverConfig, found: Discovery, truth: nx.Graph,
+                    groups: Any = None) -> dict[str, Any]:  # fmt: skip
+    """Threshold ``found.xi`` and write every output file into ``out``; returns discovery.json's content."""
+    out = Path(out)
+    threshold = Threshold.parse(config.threshold)
+    sym = symmetrise(found.xi, config.symmetrise)
+    graph, used = threshold_graph(sym, threshold)
+    write_exports(out, found.xi, graph)
+    draw_heatmap(
+        found.xi, truth, out / "xi_heatmap.png", f"{config.env}: xi ({config.mode}, {found.env_steps} steps)"
+    )
+    draw_graph(
+        graph, out / "graph.png", f"{config.env}: discovered graph ({graph.number_of_edges()} edges)", groups
+    )
+    summary = {
+        "settings": dataclasses.asdict(config),
+        "n_agents": int(found.xi.shape[0]),
+        "threshold": {"rule": config.threshold, "value": used},
+        "symmetrise": config.symmetrise,
+        "edges": sorted([int(u), int(v)] for u, v in graph.edges),
+        "wall_s": found.wall_s,
+        "env_steps": found.env_steps,
+        "recovery": recovery(sym, graph, truth),
+    }
+    write_text(out / "discovery.json", json.dumps(summary, indent=1, allow_nan=True))
+    return summary

@@ -1,0 +1,45 @@
+"""Dependency discovery end to end on a small hallway, and its command line's bad input."""
+
+import json
+
+import numpy as np
+import pytest
+
+from depgraph.exports import load_graph
+from studies.cli import main
+
+HALLWAY = ["--env", "hallway", "--env-arg", "groups=[[0,1],[2,3]]", "--env-arg", "chain_length=2",
+           "--env-arg", "episode_limit=30"]  # fmt: skip
+
+
+def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_finds_them(tmp_path, capsys):
+    main(["discover", *HALLWAY, "--steps", "8000", "--num-envs", "4", "--quiet", "--out", str(tmp_path)])
+    xi = np.load(tmp_path / "xi.npy")
+    within = [xi[0, 1], xi[1, 0], xi[2, 3], xi[3, 2]]
+    across = [xi[i, j] for i in (0, 1) for j in (2, 3)] + [xi[j, i] for i in (0, 1) for j in (2, 3)]
+    assert min(within) > max(across), xi
+    summary = json.loads((tmp_path / "discovery.json").read_text())
+    assert summary["edges"] == [[0, 1], [2, 3]] and summary["recovery"]["f1"] == 1.0
+    assert summary["recovery"]["roc_auc"] == 1.0 and summary["threshold"]["rule"] == "otsu"
+    for name in ("xi.csv", "graph.graphml", "graph.json", "edges.csv", "adjacency.csv", "edge_index.pt",
+                 "xi_heatmap.png", "graph.png"):  # fmt: skip
+        assert (tmp_path / name).stat().st_size > 0, name
+    assert sorted(load_graph(tmp_path / "graph.graphml", 4).edges) == [(0, 1), (2, 3)]
+    assert "f1 1.00" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--threshold", "quantile:2"], "threshold 'quantile:2': expected a number, quantile:Q"),
+        (["--symmetrise", "sum"], "--symmetrise must be one of max, mean, min, got 'sum'"),
+        (["--steps", "0"], "discover: steps must be a positive integer, got 0"),
+        (["--set", "lr=-1"], "discover: lr must be a positive number, got -1"),
+    ],
+)
+def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, message):
+    with pytest.raises(SystemExit) as exit_:
+        main(["discover", *HALLWAY, "--out", str(tmp_path / "d"), *extra])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "d").exists()
