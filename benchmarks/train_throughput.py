@@ -11,7 +11,8 @@ timed blocks; torch on ``--threads`` threads):
     logging and greedy tests included.
 (b) the K block mixers in one batched call versus a Python loop over K separate
     single-block mixer modules (how LOMAQ's code runs them), N = K = 12, forward and
-    backward, the hallway's state size.
+    backward, the hallway's state size, at several numbers of rows per call (a learner
+    update of 64 hallway episodes is about 1700 rows; acting is 8).
 (c) the per-agent recurrent nets batched over agents versus a loop over N single-agent
     modules, a whole-episode unroll forward and backward.
 
@@ -56,9 +57,10 @@ def timed(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: int) -> dict:
+def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: int, threads: int) -> dict:
     """(a) in this process: median env-steps/s over blocks of ``iterations`` iterations."""
-    config = resolve_train_config({"env": env, "alg": alg, "num_envs": num_envs, "buffer_episodes": 1000})
+    config = resolve_train_config({"env": env, "alg": alg, "num_envs": num_envs, "buffer_episodes": 1000,
+                                   "threads": threads})  # fmt: skip
     run = build_run(config)
     actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
     counted = [0]
@@ -88,9 +90,10 @@ def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: i
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # fmt: skip
 
 
-def full_run_rate(steps: int, num_envs: int) -> dict:
+def full_run_rate(steps: int, num_envs: int, threads: int) -> dict:
     """A real ``train()`` run (logging, greedy tests, checkpoints) of locfacmac on the 12-agent hallway."""
     config = resolve_train_config({"env": "hallway", "alg": "locfacmac", "steps": steps, "num_envs": num_envs,
+                                   "threads": threads,
                                    "log_interval": max(steps // 5, 1), "checkpoint_interval": steps})  # fmt: skip
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
@@ -157,11 +160,11 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     if args.one:
         env, alg, n = args.one
-        result = training_rate(env, alg, int(n), args.repeats, args.iterations)
+        result = training_rate(env, alg, int(n), args.repeats, args.iterations, args.threads)
         print(json.dumps(result))
         return
     if args.full:
-        print(json.dumps(full_run_rate(args.full_steps, args.full)))
+        print(json.dumps(full_run_rate(args.full_steps, args.full, args.threads)))
         return
 
     print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
@@ -191,11 +194,12 @@ def main() -> None:
         print(f"goal >= {GOAL_STEPS_PER_S} env-steps/s for locfacmac on 12-agent hallway, num_envs {key}: "
               f"{rate:,.0f} ({verdict})")  # fmt: skip
 
-    batched, looped = mixer_ratio(args.repeats)
-    ratio = looped / batched
-    print(f"\n(b) 12 block mixers, N = 12, 3200 rows, forward+backward: batched {batched * 1e3:.2f} ms, "
-          f"loop over 12 modules {looped * 1e3:.2f} ms: {ratio:.1f}x "
-          f"({'meets' if ratio >= GOAL_MIXER_RATIO else 'MISSES'} the {GOAL_MIXER_RATIO:.0f}x goal)")  # fmt: skip
+    print("\n(b) 12 block mixers, N = 12, forward+backward, by rows (steps) per call")
+    for rows in (64, 320, 1700, 3200):
+        batched, looped = mixer_ratio(args.repeats, rows)
+        ratio = looped / batched
+        print(f"  {rows:>5} rows: batched {batched * 1e3:.2f} ms, loop over 12 modules {looped * 1e3:.2f} ms: "
+              f"{ratio:.1f}x ({'meets' if ratio >= GOAL_MIXER_RATIO else 'MISSES'} the {GOAL_MIXER_RATIO:.0f}x goal)")  # fmt: skip
     batched, looped = agents_ratio(args.repeats)
     print(f"(c) 12 recurrent agent nets, 64 episodes x 30 steps, unroll forward+backward: batched "
           f"{batched * 1e3:.1f} ms, loop over 12 modules {looped * 1e3:.1f} ms: {looped / batched:.1f}x")  # fmt: skip

@@ -43,7 +43,9 @@ class TrainConfig:
     steps: int = 200_000  # env steps (summed over parallel copies)
     seed: int = 0
     num_envs: int = 8  # episodes collected side by side per iteration
-    threads: int = 1  # torch CPU threads; results are reproducible for a fixed count
+    threads: int = (
+        2  # torch CPU threads: 2 is where these small nets stop gaining; results repeat for a fixed count
+    )
 
     gamma: float = 0.99
     td_lambda: float = 0.2
