@@ -71,20 +71,20 @@ def test_same_seed_same_metrics_and_another_seed_differs(tmp_path):
 
 
 def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
-    train_cli(tmp_path / "whole", steps=1200)
-    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "locfacmac", "--steps", "1200",
+    train_cli(tmp_path / "whole", steps=2400)
+    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "locfacmac", "--steps", "2400",
             "--num-envs", "8", "--quiet", "--out", str(tmp_path / "cut"), *QUICK]  # fmt: skip
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while not (tmp_path / "cut/checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
-    time.sleep(0.3)  # somewhere past the first checkpoint, not at a clean boundary
+    time.sleep(0.2)  # somewhere past the first checkpoint, not at a clean boundary
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (tmp_path / "cut/final.pt").exists(), "the run finished before it was killed; make it longer"
     killed_at = load_checkpoint(tmp_path / "cut/checkpoint.pt")["progress"]["t_env"]
-    assert 0 < killed_at < 1200
+    assert 0 < killed_at < 2400
     subprocess.run([*argv, "--resume"], env=env, check=True, capture_output=True)
     whole = metrics_without_timing(tmp_path / "whole/metrics.csv")
     assert metrics_without_timing(tmp_path / "cut/metrics.csv") == whole
