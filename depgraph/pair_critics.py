@@ -46,6 +46,9 @@ class PairCritics(nn.Module):
         self.n_actions = A
         self.layers = nn.ModuleList([GroupedLinear(P, 2 * input_dim, hidden), GroupedLinear(P, hidden, hidden),
                                      GroupedLinear(P, hidden, A * A)])  # fmt: skip
+        with torch.no_grad():  # start with no dependence on a_j: xi grows only where the data puts it
+            self.layers[2].weight.zero_()
+            self.layers[2].bias.zero_()
 
     def forward(self, inputs: Tensor) -> Tensor:
         mine = inputs.index_select(1, self.pairs[:, 0]).transpose(0, 1)  # [P, R, in]

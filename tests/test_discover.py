@@ -43,3 +43,15 @@ def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, me
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "d").exists()
+
+
+def test_sequential_mode_trains_one_critic_per_pair_and_fills_xi():
+    from depgraph.discovery import discover, discover_config
+
+    config = discover_config({"env": "hallway", "env_args": {"groups": [[0, 1], [2]], "chain_length": 2,
+                              "episode_limit": 10}, "steps": 300, "num_envs": 4, "mode": "sequential"})  # fmt: skip
+    found = discover(config, show_progress=False)
+    assert found.env_steps == 6 * 300  # one run per ordered pair
+    assert found.xi.shape == (3, 3) and np.all(np.diag(found.xi) == 0)
+    off = found.xi[~np.eye(3, dtype=bool)]
+    assert np.isfinite(off).all() and (off > 0).all()

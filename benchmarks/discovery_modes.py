@@ -1,0 +1,48 @@
+"""All-pairs (batched) discovery against the sequential one-pair-at-a-time mode of Algorithm 2.
+
+Both modes see the same number of env steps and updates *per pair* (``--steps``): the
+batched mode trains every pair critic in one run of ``--steps``, the sequential mode runs
+``--steps`` once per ordered pair.  Printed: both wall times, their ratio (goal >= 10x)
+and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8).
+
+    python -m benchmarks.discovery_modes [--steps 3000] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+from scipy.stats import spearmanr
+
+from depgraph.discovery import discover, discover_config
+
+SMALL_HALLWAY = {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="hallway")
+    parser.add_argument("--env-args", default=json.dumps(SMALL_HALLWAY), help="JSON overrides")
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--num-envs", type=int, default=4)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    base = {"env": args.env, "env_args": json.loads(args.env_args), "steps": args.steps,
+            "num_envs": args.num_envs, "seed": args.seed}  # fmt: skip
+    batched = discover(discover_config({**base, "mode": "batched"}), show_progress=False)
+    sequential = discover(discover_config({**base, "mode": "sequential"}), show_progress=False)
+    n = batched.xi.shape[0]
+    off = ~np.eye(n, dtype=bool)
+    rho = spearmanr(batched.xi[off], sequential.xi[off]).statistic
+    ratio = sequential.wall_s / batched.wall_s
+    print(f"{args.env} {args.env_args}: {n * (n - 1)} pairs, {args.steps} env steps per pair")
+    print(f"batched {batched.wall_s:.1f} s, sequential {sequential.wall_s:.1f} s: {ratio:.1f}x "
+          f"({'meets' if ratio >= 10 else 'MISSES'} the 10x goal)")  # fmt: skip
+    print(f"Spearman rank correlation of the two xi matrices: {rho:.3f} "
+          f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal)")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
