@@ -22,7 +22,7 @@ from torch import Tensor
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
 from locfacmac.acting import AgentActor, epsilon_at
 from locfacmac.buffer import EpisodeBatch, collect_episodes
-from locfacmac.configs import config_from_overrides, positive_float, positive_int
+from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
 from locfacmac.errors import InvalidInput
 from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
 from locfacmac.progress import progress_bar
@@ -44,6 +44,7 @@ class DiscoverConfig:
     symmetrise: str = "max"
     batch_size: int = 32
     lr: float = 0.0005
+    gamma: float = 0.99  # the learners' discount; on multi-cart-pole 0.9 gave xi a clearer line (notes)
     hidden: int = 64
     epsilon_anneal_steps: int | None = None  # None: half of ``steps``
     buffer_episodes: int = 2000
@@ -64,6 +65,8 @@ class DiscoverConfig:
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
+        if not is_real(self.gamma) or not 0 <= self.gamma <= 1:
+            raise InvalidInput(f"discover: gamma must be a number in [0, 1], got {self.gamma!r}")
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.epsilon_anneal_steps is not None:
@@ -80,7 +83,7 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
         "env": config.env, "env_args": config.env_args, "alg": "iql", "seed": seed, "num_envs": config.num_envs,
         "batch_size": config.batch_size, "critic_lr": config.lr, "buffer_episodes": config.buffer_episodes,
         "epsilon_anneal_steps": config.epsilon_anneal_steps or max(config.steps // 2, 1),
-        "threads": config.threads, "test_episodes": 1,
+        "threads": config.threads, "test_episodes": 1, "gamma": config.gamma,
     })  # fmt: skip
     return build_run(train_config)
 
