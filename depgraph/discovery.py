@@ -23,6 +23,7 @@ from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td
 from locfacmac.acting import AgentActor, epsilon_at
 from locfacmac.buffer import EpisodeBatch, collect_episodes
 from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
+from locfacmac.envs import make_env
 from locfacmac.errors import InvalidInput
 from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
 from locfacmac.progress import progress_bar
@@ -164,7 +165,7 @@ class Discovery:
 def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     """The xi matrix of ``config.env``: xi[i, j] is agent j's influence on agent i's value."""
     torch.set_num_threads(config.threads)
-    n = learner_run(config, config.seed).task.n_agents
+    n = make_env(config.env, **config.env_args).n_agents
     pairs = ordered_pairs(n)
     start = time.perf_counter()
     per_pair_runs = 1 if config.mode == "batched" else len(pairs)
