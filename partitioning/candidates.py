@@ -8,7 +8,8 @@ Scores of a partition P of an affinity A (symmetric, zero diagonal):
 - ``silhouette``: the mean silhouette of the agents under the distance max(A) - A
   (0 for one block or all singletons, where it is undefined);
 - ``n_blocks``; ``mixer_cost``: sum over blocks of |N_kappa(J)| (the mixers' total inputs)
-  and ``largest_neighbourhood``: max |N_kappa(J)|, with hops on the graph of A > 0.
+  and ``largest_neighbourhood``: max |N_kappa(J)|, with hops on the dependency graph
+  (by default the graph of A > 0).
 
 Ranking (best first): highest silhouette, then lowest mixer cost, then more blocks.
 Silhouette, not modularity, leads because modularity's resolution limit merges small
@@ -43,7 +44,7 @@ class Candidate:
 
 
 def score(
-    partition: Partition, a: np.ndarray, kappa: int
+    partition: Partition, a: np.ndarray, kappa: int, hop_graph: nx.Graph | None = None
 ) -> tuple[dict[str, float], tuple[tuple[int, ...], ...]]:
     graph = nx.from_numpy_array(a)
     total = a.sum()
@@ -56,7 +57,8 @@ def score(
     ncut = float(np.sum(np.divide(cut, volume, out=np.zeros_like(cut), where=volume > 0)))
     modularity = (nx.community.modularity(graph, [set(b) for b in partition.blocks], weight="weight")
                   if graph.number_of_edges() else 0.0)  # fmt: skip
-    hoods = partition.neighbourhoods(nx.from_numpy_array((a > 0).astype(float)), kappa)
+    hops = hop_graph if hop_graph is not None else nx.from_numpy_array((a > 0).astype(float))
+    hoods = partition.neighbourhoods(hops, kappa)
     scores = {
         "silhouette": silhouette(partition, a),
         "modularity": float(modularity),
@@ -90,8 +92,11 @@ def rank_key(candidate: Candidate) -> tuple:
 
 def propose(affinity: nx.Graph | np.ndarray, methods: Sequence[str] | None = None, kappa: int = 1,
             k_range: Sequence[int] | None = None, max_block_size: int | None = None,
-            seed: int = 0) -> list[Candidate]:  # fmt: skip
-    """Every proposer's partitions of ``affinity``, scored, merged and ranked best first."""
+            seed: int = 0, hop_graph: nx.Graph | None = None) -> list[Candidate]:  # fmt: skip
+    """Every proposer's partitions of ``affinity``, scored, merged and ranked best first.
+
+    ``hop_graph`` is the graph kappa hops are counted on (default: affinity > 0; pass the
+    thresholded dependency graph when the affinity is a dense xi)."""
     check_kappa(kappa)
     a = affinity_of(affinity)
     found: dict[Partition, list[str]] = {}
@@ -103,7 +108,7 @@ def propose(affinity: nx.Graph | np.ndarray, methods: Sequence[str] | None = Non
                 found[partition].append(name)
     candidates = []
     for partition, names in found.items():
-        scores, hoods = score(partition, a, kappa)
+        scores, hoods = score(partition, a, kappa, hop_graph)
         candidates.append(Candidate(partition, scores, tuple(names), hoods))
     return sorted(candidates, key=rank_key)
 

@@ -99,9 +99,33 @@ def _read_csv(path: Path) -> nx.Graph:
                 row[s].strip(), row[t].strip(), **({"weight": float(row[w])} if w is not None else {})
             )
         return graph
+    return graph_from_adjacency(_matrix_rows(rows), str(path))
+
+
+def read_matrix(path: str | Path) -> np.ndarray:
+    """A square matrix (such as xi) from ``.npy`` or a ``.csv``, labelled on both axes or not."""
+    path = Path(path)
+    if path.suffix.lower() not in (".npy", ".csv"):
+        raise PartitionError(f"{path}: a matrix file is .npy or .csv, got {path.suffix!r}")
+    if not path.is_file():
+        raise PartitionError(f"{path}: no such file")
+    try:
+        if path.suffix.lower() == ".npy":
+            matrix = np.asarray(np.load(path, allow_pickle=False), dtype=float)
+        else:
+            with path.open(newline="") as handle:
+                matrix = _matrix_rows([row for row in csv.reader(handle) if row])
+    except Exception as error:  # parsers raise many types; the user needs the file and the reason
+        raise PartitionError(f"{path}: cannot read matrix ({type(error).__name__}: {error})") from None
+    if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
+        raise PartitionError(f"{path}: the matrix must be square, got shape {list(matrix.shape)}")
+    return matrix
+
+
+def _matrix_rows(rows: list[list[str]]) -> np.ndarray:
     labelled = not _is_number(rows[0][0])
     body = [row[1:] for row in rows[1:]] if labelled else rows
-    return graph_from_adjacency(np.array([[float(x) for x in row] for row in body]), str(path))
+    return np.array([[float(x) for x in row] for row in body])
 
 
 def _is_number(text: str) -> bool:

@@ -13,8 +13,6 @@ from locfacmac.errors import InvalidInput
 from partitioning.errors import PartitionError
 
 LATER = {
-    "partition": ("propose, score and rank partitions of the agents from a graph or xi matrix",
-                  "the partitioning work"),
     "study": ("run a grid of training runs end to end and write a report with figures",
               "the studies work"),
 }  # fmt: skip
@@ -123,6 +121,23 @@ def build_parser() -> Parser:
                           help="any other discovery setting, e.g. --set batch_size=64 (repeatable)")  # fmt: skip
     discover.add_argument("--out", required=True, help="output folder")
     discover.add_argument("--quiet", action="store_true", help="no progress bar")
+    part = commands.add_parser(
+        "partition", help="propose, score and rank partitions of the agents from a graph or xi matrix",
+        description="Propose partitions of the agents (components, spectral, modularity, agglomerative, "
+        "singletons, single), score and rank them, and write partitions.json, one picture per top "
+        "candidate and tradeoff.png into --out.",
+    )  # fmt: skip
+    source = part.add_mutually_exclusive_group(required=True)
+    source.add_argument("--graph", help="a dependency graph file (any format depgraph.load_graph reads)")
+    source.add_argument("--xi", help="a xi matrix (.npy or .csv); symmetrised with max")
+    source.add_argument("--from", dest="from_dir", help="a `locfac discover` output folder (its xi.npy)")
+    part.add_argument("--kappa", type=int, default=1, help="hop radius of the neighbourhoods (default 1)")
+    part.add_argument("--k-range", help="numbers of blocks for spectral clustering, e.g. 2-8 or 2,4,6")
+    part.add_argument("--methods", help="comma-separated proposers (default: all)")
+    part.add_argument("--max-block-size", type=int, help="split blocks larger than this")
+    part.add_argument("--top", type=int, default=5, help="draw this many of the best candidates (default 5)")
+    part.add_argument("--seed", type=int, default=0)
+    part.add_argument("--out", required=True, help="output folder")
     evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95% confidence interval",
                                    description="Run a trained policy greedily for --episodes episodes (side by "
                                    "side) and print the mean global return with a 95% confidence interval.")  # fmt: skip
@@ -231,6 +246,72 @@ def run_discover(args: argparse.Namespace) -> None:
           f"f1 {r['f1']:.2f}, roc_auc {r['roc_auc']:.2f}; wrote {args.out}")  # fmt: skip
 
 
+def parse_k_range(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        if "-" in text:
+            low, high = (int(x) for x in text.split("-", 1))
+            values = list(range(low, high + 1))
+        else:
+            values = [int(x) for x in text.split(",")]
+    except ValueError:
+        raise InvalidInput(f"--k-range expects LOW-HIGH or a comma list of integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise InvalidInput(f"--k-range needs block counts of at least 1, got {text!r}")
+    return values
+
+
+def run_partition(args: argparse.Namespace) -> None:
+    import json as json_module
+    from pathlib import Path
+
+    from depgraph.exports import load_graph
+    from depgraph.graph import Threshold, check_xi, symmetrise, threshold_graph
+    from locfacmac.files import write_text
+    from partitioning.candidates import propose
+    from partitioning.figures import draw_candidate, draw_tradeoff
+    from partitioning.graph_io import read_matrix
+    from partitioning.proposers import affinity_of
+
+    if args.graph:
+        hops = load_graph(args.graph)
+        affinity = affinity_of(hops)
+    else:
+        path = Path(args.from_dir) / "xi.npy" if args.from_dir else Path(args.xi)
+        xi = check_xi(read_matrix(path), str(path))
+        affinity = affinity_of(symmetrise(xi))
+        # kappa hops run on the dependency graph, not on the dense xi
+        found = Path(args.from_dir) / "graph.graphml" if args.from_dir else None
+        if found is not None and found.is_file():
+            hops = load_graph(found, xi.shape[0])
+        else:
+            hops = threshold_graph(affinity, Threshold.parse("otsu"))[0]
+    methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
+    candidates = propose(affinity, methods, args.kappa, parse_k_range(args.k_range), args.max_block_size,
+                         args.seed, hop_graph=hops)  # fmt: skip
+    top = check_positive("--top", args.top)
+    out = Path(args.out)
+    payload = {
+        "n_agents": int(affinity.shape[0]),
+        "kappa": args.kappa,
+        "candidates": [c.to_dict() for c in candidates],
+    }
+    write_text(out / "partitions.json", json_module.dumps(payload, indent=1))
+    for rank, candidate in enumerate(candidates[:top]):
+        draw_candidate(
+            affinity,
+            candidate,
+            out / f"candidate_{rank}.png",
+            f"candidate {rank}: {', '.join(candidate.methods)}",
+        )
+    draw_tradeoff(candidates, out / "tradeoff.png")
+    best = candidates[0]
+    print(f"{len(candidates)} candidates; best: {[list(b) for b in best.partition.blocks]} "
+          f"(silhouette {best.scores['silhouette']:.3f}, mixer cost {best.scores['mixer_cost']}, "
+          f"by {', '.join(best.methods)}); wrote {out}")  # fmt: skip
+
+
 def run_evaluate(args: argparse.Namespace) -> None:
     from locfacmac.evaluation import evaluate
 
@@ -319,6 +400,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_train(args)
         elif args.command == "discover":
             run_discover(args)
+        elif args.command == "partition":
+            run_partition(args)
         elif args.command == "evaluate":
             run_evaluate(args)
         else:

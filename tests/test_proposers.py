@@ -85,3 +85,44 @@ def test_bad_input():
         propose(np.array([[0, np.nan], [np.nan, 0]]))
     with pytest.raises(PartitionError, match="kappa must be a non-negative integer"):
         propose(np.ones((3, 3)), kappa=-1)
+
+
+def run_cli(argv):
+    from studies.cli import main
+
+    main(argv)
+
+
+def test_locfac_partition_writes_ranked_candidates_pictures_and_the_tradeoff(tmp_path, capsys):
+    a, labels = planted((3, 3, 2), 0.01, 0)
+    np.save(tmp_path / "xi.npy", a)
+    run_cli(["partition", "--xi", str(tmp_path / "xi.npy"), "--top", "2", "--out", str(tmp_path / "out")])
+    import json
+
+    data = json.loads((tmp_path / "out/partitions.json").read_text())
+    assert data["n_agents"] == 8 and data["kappa"] == 1
+    assert data["candidates"][0]["blocks"] == [[0, 1, 2], [3, 4, 5], [6, 7]]
+    # hops run on the Otsu-thresholded graph: the planted blocks do not touch
+    assert data["candidates"][0]["neighbourhoods"] == [[0, 1, 2], [3, 4, 5], [6, 7]]
+    assert {"scores", "methods"} <= set(data["candidates"][0])
+    for name in ("candidate_0.png", "candidate_1.png", "tradeoff.png"):
+        assert (tmp_path / "out" / name).read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "out/candidate_2.png").exists()
+    assert "best: [[0, 1, 2], [3, 4, 5], [6, 7]]" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda p: None, "no such file"),
+        (lambda p: np.save(p, np.array([[0, np.nan], [1, 0]])), "xi holds NaN or infinite values"),
+        (lambda p: np.save(p, np.zeros((2, 3))), "must be square"),
+    ],
+)
+def test_locfac_partition_bad_input(tmp_path, capsys, make, message):
+    make(tmp_path / "xi.npy")
+    with pytest.raises(SystemExit) as exit_:
+        run_cli(["partition", "--xi", str(tmp_path / "xi.npy"), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and message in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "out").exists()
