@@ -46,8 +46,7 @@ class Candidate:
 def score(
     partition: Partition, a: np.ndarray, kappa: int, hop_graph: nx.Graph | None = None
 ) -> tuple[dict[str, float], tuple[tuple[int, ...], ...]]:
-    graph = nx.from_numpy_array(a)
-    total = a.sum()
+    total = a.sum()  # 2m: every edge counted from both ends
     member = np.zeros((a.shape[0], len(partition)))
     for k, block in enumerate(partition.blocks):
         member[list(block), k] = 1.0
@@ -55,8 +54,8 @@ def score(
     volume = member.T @ a.sum(1)  # [K]
     cut = volume - within
     ncut = float(np.sum(np.divide(cut, volume, out=np.zeros_like(cut), where=volume > 0)))
-    modularity = (nx.community.modularity(graph, [set(b) for b in partition.blocks], weight="weight")
-                  if graph.number_of_edges() else 0.0)  # fmt: skip
+    # Newman's modularity from the same sums: sum_k within_k / 2m - (vol_k / 2m)^2
+    modularity = float(np.sum(within / total - (volume / total) ** 2)) if total > 0 else 0.0
     hops = hop_graph if hop_graph is not None else nx.from_numpy_array((a > 0).astype(float))
     hoods = partition.neighbourhoods(hops, kappa)
     scores = {

@@ -126,3 +126,15 @@ def test_locfac_partition_bad_input(tmp_path, capsys, make, message):
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and message in err and len(err.splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+def test_modularity_score_equals_networkx():
+    from partitioning.candidates import score
+
+    rng = np.random.default_rng(0)
+    a = rng.uniform(0, 1, (7, 7))
+    a = (a + a.T) / 2
+    np.fill_diagonal(a, 0)
+    p = Partition([[0, 1, 2], [3, 4], [5, 6]])
+    expected = nx.community.modularity(nx.from_numpy_array(a), [set(b) for b in p.blocks], weight="weight")
+    assert score(p, a, 1)[0]["modularity"] == pytest.approx(expected)
