@@ -138,3 +138,19 @@ def test_modularity_score_equals_networkx():
     p = Partition([[0, 1, 2], [3, 4], [5, 6]])
     expected = nx.community.modularity(nx.from_numpy_array(a), [set(b) for b in p.blocks], weight="weight")
     assert score(p, a, 1)[0]["modularity"] == pytest.approx(expected)
+
+
+def test_a_real_hallway_xi_puts_the_group_partition_in_the_top_three():
+    """``tests/fixtures/hallway_3groups_xi.csv`` is the xi.csv written by
+    ``locfac discover --env hallway --env-arg 'groups=[[0,1],[2,3],[4,5,6]]' --env-arg chain_length=2
+    --env-arg episode_limit=30 --steps 15000 --num-envs 4 --seed 0`` (2026-12-13, 121 s)."""
+    from pathlib import Path
+
+    from depgraph.graph import Threshold, symmetrise, threshold_graph
+    from partitioning.graph_io import read_matrix
+
+    xi = read_matrix(Path(__file__).parent / "fixtures" / "hallway_3groups_xi.csv")
+    affinity = symmetrise(xi)
+    hops = threshold_graph(affinity, Threshold.parse("otsu"))[0]
+    top = [c.partition for c in propose(affinity, kappa=1, hop_graph=hops)[:3]]
+    assert Partition([[0, 1], [2, 3], [4, 5, 6]]) in top
