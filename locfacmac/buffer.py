@@ -134,9 +134,9 @@ class EpisodeBuffer:
         lengths = s.mask[:n].sum(1).long()  # [n]
         observed, acted = self._rows(lengths)
         data = {
-            "obs": _packed(s.obs[:n], observed),
-            "state": _packed(s.state[:n], observed),
-            **{name: _packed(getattr(s, name)[:n], acted) for name in ("actions", "rewards", "terminated")},
+            "obs": flat_rows(s.obs[:n], observed),
+            "state": flat_rows(s.state[:n], observed),
+            **{name: flat_rows(getattr(s, name)[:n], acted) for name in ("actions", "rewards", "terminated")},
         }
         return {"lengths": lengths, "data": data, "cursor": self.cursor, "count": n}
 
@@ -162,5 +162,6 @@ class EpisodeBuffer:
         return observed, acted
 
 
-def _packed(x: Tensor, rows: Tensor) -> Tensor:
+def flat_rows(x: Tensor, rows: Tensor) -> Tensor:
+    """``x [B, L, ...]`` -> ``[len(rows), ...]`` at flat rows ``rows`` of ``B * L``."""
     return x.reshape(-1, *x.shape[2:]).index_select(0, rows)

@@ -22,15 +22,13 @@ from locfacmac.networks import GroupedLinear
 MIXER_KINDS = ("qmix", "sum")
 
 
-def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> tuple[Tensor, Tensor]:
-    """``index [K, M]`` into ``[Q_0..Q_{N-1}, 0]`` (padding points at the trailing zero) and ``mask [K, M]``."""
+def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> Tensor:
+    """``index [K, M]`` into ``[Q_0..Q_{N-1}, 0]``; padding points at the trailing zero."""
     width = max(len(members) for members in neighbourhoods)
     index = torch.full((len(neighbourhoods), width), n_agents, dtype=torch.long)
-    mask = torch.zeros(len(neighbourhoods), width)
     for k, members in enumerate(neighbourhoods):
         index[k, : len(members)] = torch.tensor(list(members), dtype=torch.long)
-        mask[k, : len(members)] = 1.0
-    return index, mask
+    return index
 
 
 def gather_block_inputs(agent_q: Tensor, index: Tensor) -> Tensor:
@@ -48,7 +46,7 @@ class BlockMixers(nn.Module):
         super().__init__()
         if kind not in MIXER_KINDS:
             raise ValueError(f"mixer kind must be one of {MIXER_KINDS}, got {kind!r}")
-        index, _ = neighbourhood_index(neighbourhoods, n_agents)
+        index = neighbourhood_index(neighbourhoods, n_agents)
         self.register_buffer("index", index)  # [K, M]
         self.kind = kind
         K, M = index.shape

@@ -11,6 +11,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from locfacmac.buffer import flat_rows
 from locfacmac.errors import TrainingDiverged
 
 
@@ -92,10 +93,7 @@ class Steps:
         reached = torch.cat([mask.new_ones(B, 1), mask], 1).flatten().nonzero().squeeze(1)
         return cls(B, T, taken, reached, mask.flatten().nonzero().squeeze(1))
 
-    @staticmethod
-    def rows(x: Tensor, index: Tensor) -> Tensor:
-        """``x [B, L, ...]`` -> ``[len(index), ...]`` at flat rows ``index`` of ``B * L``."""
-        return x.reshape(-1, *x.shape[2:]).index_select(0, index)
+    rows = staticmethod(flat_rows)
 
     def padded(self, values: Tensor) -> Tensor:
         """``values`` at the ``reached`` rows -> ``[B, T+1, ...]``, zero elsewhere."""
