@@ -7,7 +7,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 
-.PHONY: install demo test bench lint clean
+.PHONY: install demo tour test bench lint clean
 
 install: $(VENV)/.installed
 
@@ -19,6 +19,9 @@ $(VENV)/.installed: pyproject.toml Makefile
 	touch $@
 
 demo: install
+	$(BIN)/locfac study --preset quick --out study-quick
+
+tour: install
 	$(BIN)/locfac envs tour --out tour
 
 test: install
@@ -31,4 +34,4 @@ lint: install
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) tour
+	rm -rf $(VENV) tour study-quick

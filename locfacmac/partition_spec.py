@@ -3,7 +3,10 @@
 A SPEC (DESIGN.md, user-facing contract) is one of ``single``, ``singletons``,
 ``groups`` (the environment's reward groups), ``true`` (the connected components of its
 ``true_graph()``), a JSON file holding a partition, or ``partitions.json#N``: candidate
-N (0 = best) of a ``locfac partition`` output.
+N (0 = best) of a ``locfac partition`` output.  The blocks may also be written inline
+as JSON (``[[0, 1], [2, 3]]``), and the graph as an inline JSON edge list
+(``[[0, 1], [1, 2]]``): a study's cells use that so that each run's ``config.yaml`` is
+self-contained wherever it runs.
 """
 
 from __future__ import annotations
@@ -34,7 +37,19 @@ def resolve_partition(spec: str, env: VecEnv) -> Partition:
         return Partition(env.reward_groups, n)
     if spec == "true":
         return Partition.from_graph_components(env.true_graph())
+    if spec.lstrip().startswith("["):
+        return Partition(_inline_json(spec, "partition"), n)
     return _partition_from_file(spec, n)
+
+
+def _inline_json(text: str, what: str) -> list:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise PartitionError(f"{what} {text!r}: malformed inline JSON ({error.msg})") from None
+    if not isinstance(value, list) or not all(isinstance(x, list) for x in value):
+        raise PartitionError(f"{what} {text!r}: inline JSON must be a list of lists")
+    return value
 
 
 def _partition_from_file(spec: str, n_agents: int) -> Partition:
@@ -76,4 +91,18 @@ def resolve_graph(path: str | None, env: VecEnv) -> nx.Graph:
     """The dependency graph in ``path`` (its nodes must be ``env``'s agents), else ``env.true_graph()``."""
     if path is None:
         return env.true_graph()
+    if path.lstrip().startswith("["):
+        return inline_graph(_inline_json(path, "graph"), env.n_agents)
     return read_graph(path, env.n_agents)
+
+
+def inline_graph(edges: list, n_agents: int) -> nx.Graph:
+    """The graph over agents 0..n_agents-1 with ``edges`` (pairs, or triples ending in a weight)."""
+    graph = nx.Graph()
+    graph.add_nodes_from(range(n_agents))
+    for edge in edges:
+        if len(edge) not in (2, 3) or not all(isinstance(v, int) and 0 <= v < n_agents for v in edge[:2]):
+            raise PartitionError(f"graph edge {edge!r}: expected [i, j] or [i, j, weight] with agents "
+                                 f"0..{n_agents - 1}")  # fmt: skip
+        graph.add_edge(edge[0], edge[1], **({"weight": float(edge[2])} if len(edge) == 3 else {}))
+    return graph

@@ -12,11 +12,6 @@ from typing import Any, NoReturn
 from locfacmac.errors import InvalidInput
 from partitioning.errors import PartitionError
 
-LATER = {
-    "study": ("run a grid of training runs end to end and write a report with figures",
-              "the studies work"),
-}  # fmt: skip
-
 
 class Parser(argparse.ArgumentParser):
     """argparse, but a usage mistake is one line on stderr and exit code 2."""
@@ -149,11 +144,32 @@ def build_parser() -> Parser:
         "--seed", type=int, default=12345, help="seed of the evaluation episodes (default 12345)"
     )
 
-    for name, (summary, arrives) in LATER.items():
-        commands.add_parser(name, help=f"{summary} (not available yet)",
-                            description=f"{summary[0].upper()}{summary[1:]}.  Not available yet: "
-                            f"this command arrives with {arrives}.")  # fmt: skip
+    add_study_parser(commands)
     return parser
+
+
+def add_study_parser(commands: Any) -> None:
+    from studies.presets import preset_names
+
+    study = commands.add_parser(
+        "study", help="discovery, partitions, a grid of training runs and a report with figures",
+        description="Run a study end to end: discover each env's dependency graph, propose partitions, train "
+        "every (env, algorithm, partition, kappa, seed) cell and write results.csv, aggregates.csv, "
+        "marl_eval.json and report.md with figures into --out.  Re-running the same command continues: "
+        "finished cells are skipped and partial ones resume from their checkpoints.")  # fmt: skip
+    source = study.add_mutually_exclusive_group(required=True)
+    source.add_argument("--preset", help=f"a preset in studies/presets: {', '.join(preset_names())}")
+    source.add_argument("--config", help="a study YAML file (fields: see studies/study_config.py)")
+    study.add_argument("--out", required=True, help="the study folder")
+    study.add_argument("--backend", default="local", help="local (a process pool, the default) or ray")
+    study.add_argument("--workers", type=int, help="cells run at once (default: the number of CPUs)")
+    study.add_argument("--address", help="with --backend ray: the address of a running Ray cluster to join")
+    study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="replace a top-level study field, e.g. --set steps=100000 --set seeds=[0,1,2] "
+                       "(VALUE is JSON; repeatable)")  # fmt: skip
+    study.add_argument("--copy-report", metavar="DIR",
+                       help="also copy report.md, the figures it shows and the tables to DIR (no checkpoints)")
+    study.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def add_train_parser(commands: Any) -> None:
@@ -263,53 +279,34 @@ def parse_k_range(text: str | None) -> list[int] | None:
 
 
 def run_partition(args: argparse.Namespace) -> None:
-    import json as json_module
-    from pathlib import Path
+    from studies.partition_step import partition_inputs, write_partitions
 
-    from depgraph.exports import load_graph
-    from depgraph.graph import Threshold, check_xi, symmetrise, threshold_graph
-    from locfacmac.files import write_text
-    from partitioning.candidates import propose
-    from partitioning.figures import draw_candidate, draw_tradeoff
-    from partitioning.graph_io import read_matrix
-    from partitioning.proposers import affinity_of
-
-    if args.graph:
-        hops = load_graph(args.graph)
-        affinity = affinity_of(hops)
-    else:
-        path = Path(args.from_dir) / "xi.npy" if args.from_dir else Path(args.xi)
-        xi = check_xi(read_matrix(path), str(path))
-        affinity = affinity_of(symmetrise(xi))
-        # kappa hops run on the dependency graph, not on the dense xi
-        found = Path(args.from_dir) / "graph.graphml" if args.from_dir else None
-        if found is not None and found.is_file():
-            hops = load_graph(found, xi.shape[0])
-        else:
-            hops = threshold_graph(affinity, Threshold.parse("otsu"))[0]
+    affinity, hops = partition_inputs(args.graph, args.xi, args.from_dir)
     methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
-    candidates = propose(affinity, methods, args.kappa, parse_k_range(args.k_range), args.max_block_size,
-                         args.seed, hop_graph=hops)  # fmt: skip
     top = check_positive("--top", args.top)
-    out = Path(args.out)
-    payload = {
-        "n_agents": int(affinity.shape[0]),
-        "kappa": args.kappa,
-        "candidates": [c.to_dict() for c in candidates],
-    }
-    write_text(out / "partitions.json", json_module.dumps(payload, indent=1))
-    for rank, candidate in enumerate(candidates[:top]):
-        draw_candidate(
-            affinity,
-            candidate,
-            out / f"candidate_{rank}.png",
-            f"candidate {rank}: {', '.join(candidate.methods)}",
-        )
-    draw_tradeoff(candidates, out / "tradeoff.png")
+    candidates = write_partitions(affinity, hops, args.out, args.kappa, methods, parse_k_range(args.k_range),
+                                  args.max_block_size, args.seed, top)  # fmt: skip
     best = candidates[0]
     print(f"{len(candidates)} candidates; best: {[list(b) for b in best.partition.blocks]} "
           f"(silhouette {best.scores['silhouette']:.3f}, mixer cost {best.scores['mixer_cost']}, "
-          f"by {', '.join(best.methods)}); wrote {out}")  # fmt: skip
+          f"by {', '.join(best.methods)}); wrote {args.out}")  # fmt: skip
+
+
+def run_study_command(args: argparse.Namespace) -> None:
+    from studies.pipeline import run_study
+    from studies.study_config import load_study
+
+    study = load_study(args.preset, args.config, parse_pairs(args.set, "--set"))
+    if args.address and args.backend != "ray":
+        raise InvalidInput("--address joins a Ray cluster; it needs --backend ray")
+    summary = run_study(study, args.out, args.backend, args.workers, args.address, not args.quiet)
+    print(summary.describe())
+    if args.copy_report:
+        from pathlib import Path
+
+        from studies.report import copy_report
+
+        print(f"copied the report to {copy_report(Path(args.out), Path(args.copy_report))}")
 
 
 def run_evaluate(args: argparse.Namespace) -> None:
@@ -404,8 +401,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             run_partition(args)
         elif args.command == "evaluate":
             run_evaluate(args)
-        else:
-            fail(f"locfac {args.command}: not available yet; it arrives with {LATER[args.command][1]}")
+        elif args.command == "study":
+            run_study_command(args)
     except (InvalidInput, PartitionError) as error:
         fail(str(error))
     return 0

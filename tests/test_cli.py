@@ -21,11 +21,24 @@ def test_every_subcommand_has_help(command, capsys):
     assert len(capsys.readouterr().out) > 100
 
 
-def test_commands_from_later_work_say_so_plainly(capsys):
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["study", "--out", "x"], "one of the arguments --preset --config is required"),
+        (["study", "--preset", "nope", "--out", "x"], "unknown preset 'nope'; presets are ablation-hallway, bcn"),
+        (["study", "--preset", "quick", "--out", "x", "--backend", "slurm"], "--backend must be one of local, ray"),
+        (["study", "--preset", "quick", "--out", "x", "--address", "a:1"], "--address joins a Ray cluster"),
+        (["study", "--preset", "quick", "--out", "x", "--set", "seeds=[]"], "seeds must be distinct and at least one"),
+    ],
+)
+def test_study_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, args, message):
+    monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as exit_:
-        main(["study"])
+        main(args)
     assert exit_.value.code == 2
-    assert "not available yet" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
 
 
 def test_envs_list_and_graph(capsys):

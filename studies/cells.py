@@ -1,0 +1,107 @@
+"""The study grid: every (env, algorithm, partition, kappa, seed) cell and its train config.
+
+Each cell is one ``locfac train`` run in its own directory
+``<env>/<alg>/<partition>/kappa<k>/seed<s>``.  Its partition and dependency graph are
+written inline in its config (JSON), so a cell runs the same wherever it runs.
+Baselines whose algorithm fixes the partition (facmac, qmix: one block; iql:
+singletons) get one cell per seed, not one per partition and kappa.  Partitions found
+under several names (the top candidate is often the env's ``groups``) are one partition
+labelled with every name, ``top0=groups``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+
+from locfacmac.algorithms import ALGORITHMS
+from locfacmac.envs.base import VecEnv
+from locfacmac.partition_spec import resolve_partition
+from locfacmac.train_config import TrainConfig, resolve_train_config
+from partitioning import Partition
+from studies.study_config import EnvEntry, StudyConfig
+
+
+@dataclass(frozen=True)
+class Cell:
+    env: str  # the env entry's key
+    alg: str
+    partition: str  # label
+    kappa: int
+    seed: int
+    blocks: tuple[tuple[int, ...], ...]
+    mixer_cost: int  # sum over blocks of |N_kappa(J)|
+    largest_neighbourhood: int
+    config: TrainConfig
+
+    @property
+    def path(self) -> str:
+        return f"{self.env}/{self.alg}/{self.partition}/kappa{self.kappa}/seed{self.seed}"
+
+    @property
+    def variant(self) -> str:
+        """The name of what is compared across seeds: ``locfacmac[top0=groups]``, ``facmac``."""
+        if ALGORITHMS[self.alg].partition is not None:
+            return self.alg
+        return f"{self.alg}[{self.partition}" + (f", kappa {self.kappa}]" if self.kappa != 1 else "]")
+
+
+def labelled_partitions(named: list[tuple[str, Partition]]) -> list[tuple[str, Partition]]:
+    """One entry per distinct partition, its label every name it was found under."""
+    merged: dict[Partition, list[str]] = {}
+    for name, partition in named:
+        merged.setdefault(partition, []).append(name)
+    return [("=".join(names), partition) for partition, names in merged.items()]
+
+
+def spec_label(spec: str) -> str:
+    """A directory-safe label for a SPEC: ``groups``, ``parts/partitions.json#2`` -> ``partitions-2``."""
+    name, _, index = spec.partition("#")
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", Path(name).stem + (f"-{index}" if index else ""))
+
+
+def inline_edges(graph: nx.Graph) -> str:
+    return json.dumps(sorted([int(u), int(v)] for u, v in graph.edges))
+
+
+def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list[Partition],
+              graph: nx.Graph | None) -> list[Cell]:  # fmt: skip
+    """The cells of one env; ``candidates`` are the discovered partitions best first, and
+    ``graph`` the graph kappa hops are counted on (None: the env's true graph)."""
+    named = [(f"top{r}", p) for r, p in enumerate(candidates[: study.partitions.top])]
+    for spec in study.partitions.fixed:
+        if isinstance(spec, dict):
+            (label, value), = spec.items()
+            named.append((label, Partition(value, env.n_agents) if isinstance(value, list)
+                          else resolve_partition(value, env)))  # fmt: skip
+        else:
+            named.append((spec_label(spec), resolve_partition(spec, env)))
+    choices = labelled_partitions(named)
+    hop_graph = graph if graph is not None else env.true_graph()
+    cells = []
+    for alg in study.algorithms:
+        spec = ALGORITHMS[alg]
+        if spec.partition is not None:
+            options = [(spec.partition, resolve_partition(spec.partition, env))]
+            kappas = [spec.kappa if spec.kappa is not None else study.kappas[0]]
+        else:
+            options, kappas = choices, list(study.kappas)
+        for label, partition in options:
+            for kappa in kappas:
+                hoods = partition.neighbourhoods(hop_graph, kappa)
+                for seed in study.seeds:
+                    overrides: dict[str, Any] = {
+                        **study.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
+                        "alg": alg, "partition": spec.partition or json.dumps([list(b) for b in partition.blocks]),
+                        "graph": inline_edges(graph) if graph is not None else None,
+                        "kappa": kappa, "seed": seed, "steps": entry.steps or study.steps,
+                    }  # fmt: skip
+                    cells.append(Cell(entry.key, alg, label, kappa, seed, partition.blocks,
+                                      sum(len(h) for h in hoods), max(len(h) for h in hoods),
+                                      resolve_train_config(overrides)))  # fmt: skip
+    return cells

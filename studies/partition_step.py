@@ -1,0 +1,53 @@
+"""The partition step of the pipeline: from a graph, a xi matrix or a discover output to
+``partitions.json``, one drawing per top candidate and ``tradeoff.png``.
+
+``locfac partition`` and a study's per-env partition step both call these.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+
+from depgraph.exports import load_graph
+from depgraph.graph import Threshold, check_xi, symmetrise, threshold_graph
+from locfacmac.files import write_text
+from partitioning.candidates import Candidate, propose
+from partitioning.figures import draw_candidate, draw_tradeoff
+from partitioning.graph_io import read_matrix
+from partitioning.proposers import affinity_of
+
+
+def partition_inputs(graph: str | None = None, xi: str | None = None,
+                     from_dir: str | None = None) -> tuple[np.ndarray, nx.Graph]:  # fmt: skip
+    """The affinity to cluster and the graph kappa hops are counted on, from exactly one source."""
+    if graph:
+        hops = load_graph(graph)
+        return affinity_of(hops), hops
+    path = Path(from_dir) / "xi.npy" if from_dir else Path(xi)
+    matrix = check_xi(read_matrix(path), str(path))
+    affinity = affinity_of(symmetrise(matrix))
+    # kappa hops run on the dependency graph, not on the dense xi
+    found = Path(from_dir) / "graph.graphml" if from_dir else None
+    if found is not None and found.is_file():
+        return affinity, load_graph(found, matrix.shape[0])
+    return affinity, threshold_graph(affinity, Threshold.parse("otsu"))[0]
+
+
+def write_partitions(affinity: np.ndarray, hops: nx.Graph, out: str | Path, kappa: int = 1,
+                     methods: Sequence[str] | None = None, k_range: Sequence[int] | None = None,
+                     max_block_size: int | None = None, seed: int = 0, top: int = 3) -> list[Candidate]:  # fmt: skip
+    """Propose, score and rank candidates; write ``partitions.json`` (best first) and figures."""
+    candidates = propose(affinity, methods, kappa, k_range, max_block_size, seed, hop_graph=hops)
+    out = Path(out)
+    payload = {"n_agents": int(affinity.shape[0]), "kappa": kappa, "candidates": [c.to_dict() for c in candidates]}
+    write_text(out / "partitions.json", json.dumps(payload, indent=1))
+    for rank, candidate in enumerate(candidates[:top]):
+        draw_candidate(affinity, candidate, out / f"candidate_{rank}.png",
+                       f"candidate {rank}: {', '.join(candidate.methods)}")  # fmt: skip
+    draw_tradeoff(candidates, out / "tradeoff.png")
+    return candidates

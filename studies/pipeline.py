@@ -1,0 +1,192 @@
+"""``run_study``: env -> discovery -> partitions -> every cell trained -> results and report.
+
+Layout of a study directory::
+
+    study.yaml                     the resolved study config
+    <env>/discovery/               a `locfac discover` output (xi, graph, heatmap, discovery.json)
+    <env>/partitions/              a `locfac partition` output (partitions.json, figures)
+    <env>/<alg>/<partition>/kappa<k>/seed<s>/   one `locfac train` run + result.json
+    results.csv, aggregates.csv, marl_eval.json, report.md, figures/
+
+Re-running the same command continues: finished steps and cells are skipped, partial
+cells resume from their checkpoints.  A different study config in the same directory is
+refused rather than mixed in.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from locfacmac.envs import make_env
+from locfacmac.errors import InvalidInput
+from locfacmac.files import write_text
+from locfacmac.progress import progress_bar
+from partitioning import Partition
+from studies.backends import BACKENDS, default_workers, run_local, run_ray
+from studies.cell_run import is_done, read_result
+from studies.cells import Cell, env_cells
+from studies.study_config import EnvEntry, StudyConfig, study_from_mapping
+
+
+@dataclass(frozen=True)
+class StudySummary:
+    out: Path
+    cells: int
+    done: int
+    failed: int
+    skipped: int  # finished before this invocation
+    report: Path | None
+
+    def describe(self) -> str:
+        report = f"; report {self.report}" if self.report else ""
+        return (f"{self.cells} cells: {self.done} done ({self.skipped} of them finished earlier and skipped), "
+                f"{self.failed} failed{report}")  # fmt: skip
+
+
+def prepare_study_dir(study: StudyConfig, out: Path) -> None:
+    """Create ``out`` with ``study.yaml``, or check an existing one holds the same study."""
+    if out.exists() and not out.is_dir():
+        raise InvalidInput(f"--out {out} exists and is not a directory")
+    saved = out / "study.yaml"
+    text = yaml.safe_dump(study.to_dict(), sort_keys=False)
+    if saved.is_file():
+        before = study_from_mapping(yaml.safe_load(saved.read_text()), str(saved))
+        if before != study:
+            raise InvalidInput(f"{out} holds a different study (see {saved}); choose another --out to run this one")
+        return
+    if out.is_dir() and any(out.iterdir()):
+        raise InvalidInput(f"--out {out} is not empty and holds no study.yaml; choose another --out")
+    write_text(saved, text)
+
+
+def discovery_step(study: StudyConfig, entry: EnvEntry, out: Path, show_progress: bool) -> Path:
+    """``<env>/discovery``, run unless it is already complete."""
+    from depgraph.discovery import discover, discover_config
+    from depgraph.report import write_discovery
+
+    where = out / entry.key / "discovery"
+    if (where / "discovery.json").is_file():
+        return where
+    d = study.discovery
+    config = discover_config({"env": entry.name, "env_args": dict(entry.args), "steps": d.steps,
+                              "num_envs": d.num_envs, "seed": d.seed, **d.set})  # fmt: skip
+    env = make_env(entry.name, **entry.args)
+    found = discover(config, show_progress=show_progress)
+    write_discovery(where, config, found, env.true_graph(), getattr(env, "reward_groups", None))
+    return where
+
+
+def partition_step(study: StudyConfig, entry: EnvEntry, discovered: Path, out: Path) -> list[Partition]:
+    """The discovered candidate partitions, best first (``<env>/partitions``)."""
+    from studies.partition_step import partition_inputs, write_partitions
+
+    where = out / entry.key / "partitions"
+    if not (where / "partitions.json").is_file():
+        affinity, hops = partition_inputs(from_dir=str(discovered))
+        p = study.partitions
+        write_partitions(affinity, hops, where, study.kappas[0], p.methods, None, p.max_block_size,
+                         seed=0, top=max(p.top, 1))  # fmt: skip
+    data = json.loads((where / "partitions.json").read_text())
+    return [Partition(c["blocks"], data["n_agents"]) for c in data["candidates"]]
+
+
+def plan_cells(study: StudyConfig, out: Path, show_progress: bool = True) -> list[Cell]:
+    """Discovery and partitions for every env (as needed), then the whole grid of cells."""
+    from depgraph.exports import load_graph
+
+    cells = []
+    for entry in study.envs:
+        env = make_env(entry.name, **entry.args)
+        candidates, graph = [], None
+        if study.discovery.enabled:
+            discovered = discovery_step(study, entry, out, show_progress)
+            candidates = partition_step(study, entry, discovered, out)
+            if study.partitions.graph == "discovered":
+                graph = load_graph(discovered / "graph.graphml", env.n_agents)
+        cells += env_cells(study, entry, env, candidates, graph)
+    return cells
+
+
+def last_metrics(cell_dir: Path) -> dict[str, str] | None:
+    """The last row of a cell's metrics.csv (None before its first row)."""
+    path = cell_dir / "metrics.csv"
+    if not path.is_file():
+        return None
+    lines = path.read_text().splitlines()
+    if len(lines) < 2:
+        return None
+    return dict(zip(lines[0].split(","), lines[-1].split(",")))
+
+
+def run_study(study: StudyConfig, out: str | Path, backend: str = "local", workers: int | None = None,
+              address: str | None = None, show_progress: bool = True) -> StudySummary:  # fmt: skip
+    """Run (or continue) ``study`` in ``out`` and write its results and report."""
+    from studies.report import write_report
+    from studies.results import collect_results, write_results
+
+    if backend not in BACKENDS:
+        raise InvalidInput(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if workers is not None and workers <= 0:
+        raise InvalidInput(f"--workers must be positive, got {workers}")
+    out = Path(out)
+    prepare_study_dir(study, out)
+    cells = plan_cells(study, out, show_progress)
+    write_text(out / "cells.csv", cells_table(cells))
+    pending = [c for c in cells if not is_done(out / c.path)]
+    skipped = len(cells) - len(pending)
+    failed = 0
+    bar = progress_bar(sum(c.config.steps for c in pending), f"study {study.name}", show_progress, unit="step")
+    finished: set[str] = set()
+
+    def tick() -> None:
+        steps, latest = 0, None
+        for cell in pending:
+            row = last_metrics(out / cell.path)
+            if row is not None:
+                steps += min(int(row["t_env"]), cell.config.steps)
+                if cell.path not in finished:
+                    latest = (cell, row)
+        bar.update(max(steps - bar.n, 0))
+        shown = {"cells": f"{len(finished)}/{len(pending)}", "failed": failed}
+        if latest is not None:
+            shown["running"] = f"{latest[0].variant} seed {latest[0].seed} test {float(latest[1]['test_return_mean'] or 'nan'):.3g}"
+        bar.set_postfix(**shown)
+
+    ev = study.evaluation
+    n = workers or default_workers()
+    if backend == "local":
+        stream = run_local(out, pending, ev.episodes, ev.seed, n, tick)
+    else:
+        stream = run_ray(out, pending, ev.episodes, ev.seed, n, address, tick)
+    try:
+        for cell, result in stream:
+            finished.add(cell.path)
+            if result["status"] != "done":
+                failed += 1
+                print(f"cell {cell.path} failed: {result['error']}", flush=True)
+            tick()
+    finally:
+        bar.close()
+    results = collect_results(out, cells)
+    table = write_results(out, cells, results)
+    report = write_report(out, study, cells, results, table)
+    done = sum(1 for c in cells if (read_result(out / c.path) or {}).get("status") == "done")
+    return StudySummary(out, len(cells), done, len(cells) - done, skipped, report)
+
+
+def cells_table(cells: list[Cell]) -> str:
+    from io import StringIO
+
+    buffer = StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["path", "env", "alg", "partition", "kappa", "seed", "steps", "blocks"])
+    for c in cells:
+        writer.writerow([c.path, c.env, c.alg, c.partition, c.kappa, c.seed, c.config.steps,
+                         json.dumps([list(b) for b in c.blocks])])  # fmt: skip
+    return buffer.getvalue()
+

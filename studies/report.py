@@ -1,0 +1,270 @@
+"""``report.md`` and its figures: which partition, at what cost, how much better than the baselines.
+
+Per env: the xi heatmap and discovered graph (from the discovery step), the chosen
+partitions drawn on the graph kappa hops used, learning curves with 95% bootstrap bands
+per algorithm and per partition, the final-return table, Loc-FACMAC's improvement over
+each baseline in percent with the probability of improvement, and the partition
+ablation (final return against number of blocks and against training time).  A short
+summary generated from the numbers closes each section.  Curves are written as PNG and
+SVG; the rest as PNG.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import networkx as nx
+import numpy as np
+from matplotlib.ticker import MaxNLocator
+
+from locfacmac.envs.drawing import colour, new_figure
+from locfacmac.files import atomic_path, write_text
+from studies.cell_run import read_result
+from studies.cells import Cell
+from studies.results import read_curve
+from studies.stats import bootstrap_mean_band, improvement_percent, probability_of_improvement
+from studies.study_config import StudyConfig
+
+POINTS = 40  # curve grid
+
+
+def save(fig, path: Path, svg: bool = False) -> list[Path]:
+    paths = [path] + ([path.with_suffix(".svg")] if svg else [])
+    for p in paths:
+        with atomic_path(p) as tmp:
+            fig.savefig(tmp, format=p.suffix.lstrip("."), dpi=100)
+    return paths
+
+
+def variant_curves(out: Path, cells: list[Cell], variant: str, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """``grid [T]`` and ``curves [S, T]``: the seeds' test returns interpolated on one grid."""
+    grid = np.linspace(0, steps, POINTS)
+    curves = []
+    for cell in cells:
+        if cell.variant == variant and (read_result(out / cell.path) or {}).get("status") == "done":
+            t, y = read_curve(out / cell.path)
+            if len(t):
+                curves.append(np.interp(grid, t, y))
+    return grid, np.array(curves)
+
+
+def draw_curves(out: Path, cells: list[Cell], variants: list[str], path: Path, title: str) -> list[Path]:
+    fig = new_figure(6.4, 4.2, dpi=100)
+    ax = fig.add_axes((0.11, 0.12, 0.6, 0.76))
+    steps = max(c.config.steps for c in cells)
+    for k, variant in enumerate(variants):
+        grid, curves = variant_curves(out, cells, variant, steps)
+        if not len(curves):
+            continue
+        low, high = bootstrap_mean_band(curves)
+        ax.plot(grid, curves.mean(0), color=colour(k), label=f"{variant} ({len(curves)} seeds)")
+        ax.fill_between(grid, low, high, color=colour(k), alpha=0.2, linewidth=0)
+    ax.set_xlabel("env steps", fontsize=8)
+    ax.set_ylabel("greedy test return", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.set_title(f"{title}\nmean over seeds, 95% bootstrap band", fontsize=9)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return save(fig, path, svg=True)
+
+
+def draw_partitions(graph: nx.Graph, partitions: list[tuple[str, tuple[tuple[int, ...], ...]]], path: Path,
+                    title: str) -> list[Path]:  # fmt: skip
+    """Each chosen partition on the dependency graph, nodes coloured by block."""
+    n = len(partitions)
+    fig = new_figure(3.2 * n, 3.4, dpi=100)
+    layout = nx.spring_layout(graph, seed=0) if graph.number_of_edges() else nx.circular_layout(graph)
+    for k, (label, blocks) in enumerate(partitions):
+        ax = fig.add_axes((k / n + 0.01, 0.02, 1 / n - 0.02, 0.78))
+        owner = {a: b for b, block in enumerate(blocks) for a in block}
+        nx.draw_networkx(graph, layout, ax=ax, node_color=[colour(owner[v]) for v in graph], font_color="white",
+                         node_size=300, font_size=7)  # fmt: skip
+        ax.set_title(f"{label}\n{len(blocks)} blocks", fontsize=8)
+        ax.axis("off")
+    fig.suptitle(title, fontsize=9)
+    return save(fig, path)
+
+
+def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[Path]:
+    """Final return against number of blocks (partition-taking algorithms), and against training time."""
+    fig = new_figure(9.0, 3.8, dpi=100)
+    left = fig.add_axes((0.07, 0.14, 0.38, 0.7))
+    right = fig.add_axes((0.56, 0.14, 0.38, 0.7))
+    algs = list(dict.fromkeys(r["alg"] for r in table))
+    for k, alg in enumerate(algs):
+        rows = [r for r in table if r["alg"] == alg and r["seeds"]]
+        if not rows:
+            continue
+        x = [r["n_blocks"] for r in rows]
+        y = np.array([r["final_mean"] for r in rows])
+        err = np.array([[m - r["final_ci_low"], r["final_ci_high"] - m] for r, m in zip(rows, y)]).T
+        left.errorbar(x, y, yerr=err, fmt="o", color=colour(k), capsize=3, label=alg)
+        right.errorbar([r["wall_s_mean"] for r in rows], y, yerr=err, fmt="o", color=colour(k), capsize=3)
+        for r, xi, yi in zip(rows, [r["wall_s_mean"] for r in rows], y):
+            right.annotate(r["partition"], (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
+    left.xaxis.set_major_locator(MaxNLocator(integer=True))
+    left.set_xlabel("number of blocks", fontsize=8)
+    left.set_ylabel("final greedy return (mean, 95% CI)", fontsize=8)
+    right.set_xlabel("training wall time per cell (s)", fontsize=8)
+    for ax in (left, right):
+        ax.tick_params(labelsize=7)
+    left.legend(fontsize=7, frameon=False)
+    fig.suptitle(title, fontsize=9)
+    return save(fig, path)
+
+
+def fmt(value: float, digits: int = 3) -> str:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.{digits}g}"
+
+
+def steps_text(value: float) -> str:
+    return "never" if value is None or math.isnan(value) else f"{value:,.0f}"
+
+
+def final_table(table: list[dict[str, Any]]) -> list[str]:
+    lines = ["| variant | blocks | mixer cost | seeds | final return (95% CI) | IQM | AUC | steps to 90% | wall s |",
+             "|---|---:|---:|---:|---|---:|---:|---:|---:|"]  # fmt: skip
+    for r in sorted(table, key=lambda r: -r["final_mean"] if r["seeds"] else math.inf):
+        lines.append(f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
+                     f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
+                     f"{fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | {steps_text(r['steps_to_90_median'])} | "
+                     f"{fmt(r['wall_s_mean'], 4)} |")  # fmt: skip
+    return lines
+
+
+def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:
+    rows = [r for r in table if r["alg"] == alg and r["seeds"]]
+    return max(rows, key=lambda r: r["final_mean"]) if rows else None
+
+
+def comparison(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> tuple[list[str], list[str]]:
+    """The improvement table of Loc-FACMAC's best partition over every other algorithm's best variant."""
+    ours = best_of(table, "locfacmac")
+    if ours is None:
+        return [], []
+    mine = [r["final_return"] for r in rows if r["env"] == env and r["variant"] == ours["variant"] and r["status"] == "done"]
+    lines = [f"Loc-FACMAC here is its best partition, **{ours['variant']}**.", "",
+             "| baseline | its final return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) |",
+             "|---|---:|---:|---:|"]  # fmt: skip
+    said = []
+    for alg in dict.fromkeys(r["alg"] for r in table):
+        base = best_of(table, alg) if alg != "locfacmac" else None
+        if base is None:
+            continue
+        theirs = [r["final_return"] for r in rows if r["env"] == env and r["variant"] == base["variant"]
+                  and r["status"] == "done"]  # fmt: skip
+        gain = improvement_percent(ours["final_mean"], base["final_mean"])
+        p = probability_of_improvement([np.array(mine)], [np.array(theirs)])
+        lines.append(f"| {base['variant']} | {fmt(base['final_mean'])} | {fmt(gain)}% | {fmt(p, 2)} |")
+        said.append(f"{fmt(gain)}% over {base['variant']}")
+    return lines, said
+
+
+def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows: list[dict[str, Any]],
+                table: list[dict[str, Any]]) -> list[str]:  # fmt: skip
+    figures = out / "figures"
+    lines = [f"## {env}", ""]
+    discovery = out / env / "discovery"
+    if (discovery / "discovery.json").is_file():
+        found = json.loads((discovery / "discovery.json").read_text())
+        r = found["recovery"]
+        lines += ["### Dependency structure", "",
+                  f"Discovery: {found['env_steps']:,} env steps in {found['wall_s']:.0f} s; threshold "
+                  f"{found['threshold']['rule']} = {found['threshold']['value']:.3g} gave {len(found['edges'])} edges. "
+                  f"Against the env's true graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
+                  f"f1 {r['f1']:.2f}, ROC AUC of xi {r['roc_auc']:.2f}.", "",
+                  f"![xi heatmap]({env}/discovery/xi_heatmap.png) ![discovered graph]({env}/discovery/graph.png)", ""]  # fmt: skip
+    chosen = list(dict.fromkeys((c.partition, c.blocks) for c in cells if c.alg in ("locfacmac", "lomaq")))
+    if chosen:
+        hop_graph = graph_of(cells[0])
+        draw_partitions(hop_graph, chosen, figures / f"{env}_partitions.png", f"{env}: partitions trained")
+        lines += ["### Partitions trained", "", f"![partitions](figures/{env}_partitions.png)", "",
+                  "| partition | blocks |", "|---|---|"]  # fmt: skip
+        lines += [f"| {label} | {json.dumps([list(b) for b in blocks])} |" for label, blocks in chosen]
+        lines.append("")
+    best_variants = [best_of(table, alg)["variant"] for alg in dict.fromkeys(r["alg"] for r in table)
+                     if best_of(table, alg) is not None]  # fmt: skip
+    draw_curves(out, cells, best_variants, figures / f"{env}_curves_algorithms.png", f"{env}: algorithms")
+    lines += ["### Learning curves", "", f"![curves per algorithm](figures/{env}_curves_algorithms.png)", ""]
+    partitioned = list(dict.fromkeys(r["variant"] for r in table if r["alg"] in ("locfacmac", "lomaq")))
+    if len(partitioned) > 1:
+        draw_curves(out, cells, partitioned, figures / f"{env}_curves_partitions.png", f"{env}: partitions")
+        lines += [f"![curves per partition](figures/{env}_curves_partitions.png)", ""]
+    lines += ["### Final greedy return", "",
+              f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
+              "stratified-bootstrap interval; AUC is the learning curve's mean height; steps to 90% is the median "
+              "first step reaching 90% of the best test return seen on this env.", ""]  # fmt: skip
+    lines += final_table(table) + [""]
+    improvement, said = comparison(rows, table, env)
+    if improvement:
+        lines += ["### Loc-FACMAC against the baselines", ""] + improvement + [""]
+    draw_ablation(table, figures / f"{env}_ablation.png", f"{env}: partition ablation and compute trade-off")
+    lines += ["### Partition ablation", "", f"![ablation](figures/{env}_ablation.png)", ""]
+    lines += ["### Summary", "", summary_text(env, table, said), ""]
+    return lines
+
+
+def graph_of(cell: Cell) -> nx.Graph:
+    from locfacmac.envs import make_env
+    from locfacmac.partition_spec import resolve_graph
+
+    return resolve_graph(cell.config.graph, make_env(cell.config.env, **cell.config.env_args))
+
+
+def summary_text(env: str, table: list[dict[str, Any]], said: list[str]) -> str:
+    finished = [r for r in table if r["seeds"]]
+    if not finished:
+        return f"No cell of {env} finished."
+    best = max(finished, key=lambda r: r["final_mean"])
+    text = (f"On {env} the best variant is **{best['variant']}** ({best['n_blocks']} blocks, mixer cost "
+            f"{best['mixer_cost']}): final greedy return {fmt(best['final_mean'])} "
+            f"(95% CI {fmt(best['final_ci_low'])} to {fmt(best['final_ci_high'])}, {best['seeds']} seeds), "
+            f"trained in {fmt(best['wall_s_mean'], 4)} s per cell.")  # fmt: skip
+    ours = best_of(table, "locfacmac")
+    if ours is not None and said:
+        text += f" Loc-FACMAC's best partition ({ours['variant']}) scores {'; '.join(said)}."
+    return text
+
+
+def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[dict[str, Any]],
+                 table: list[dict[str, Any]]) -> Path:  # fmt: skip
+    """Figures under ``figures/`` and ``report.md``; returns the report's path."""
+    done = sum(r["status"] == "done" for r in rows)
+    lines = [f"# Study: {study.name}", "",
+             f"Written by `locfac study` on {time.strftime('%Y-%m-%d %H:%M %Z')} ({os.cpu_count()} CPUs). "
+             f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
+             f"{', '.join(study.algorithms)} on {', '.join(e.key for e in study.envs)}, seeds {list(study.seeds)}, "
+             f"kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
+             "for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
+    for entry in study.envs:
+        env_cells = [c for c in cells if c.env == entry.key]
+        env_rows = [r for r in rows if r["env"] == entry.key]
+        lines += env_section(out, study, entry.key, env_cells, env_rows, [t for t in table if t["env"] == entry.key])
+    failed = [r for r, c in zip(rows, cells) if r["status"] == "failed"]
+    if failed:
+        lines += ["## Failed cells", ""]
+        lines += [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
+        lines.append("")
+    return write_text(out / "report.md", "\n".join(lines))
+
+
+def copy_report(out: Path, dest: Path) -> Path:
+    """``report.md``, every file it links and the study's tables, copied to ``dest``
+    (without the run directories' checkpoints), e.g. to commit under ``results/``."""
+    report = (out / "report.md").read_text()
+    linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    names = ["report.md", "study.yaml", "results.csv", "aggregates.csv", "marl_eval.json", "cells.csv"]
+    for name in names + linked + [p.with_suffix(".svg").as_posix() for p in map(Path, linked)]:
+        source = out / name
+        if source.is_file():
+            with atomic_path(dest / name) as tmp:
+                shutil.copyfile(source, tmp)
+    return dest / "report.md"

@@ -1,0 +1,161 @@
+"""From the cells' run directories to ``results.csv``, ``aggregates.csv`` and ``marl_eval.json``.
+
+Per cell (``results.csv``):
+
+- ``final_return``: mean greedy return of ``final.pt`` over the study's evaluation
+  episodes (fixed evaluation seed, so every cell faces the same start states);
+- ``auc``: the area under the greedy test-return curve of ``metrics.csv`` divided by its
+  length in env steps, i.e. the curve's mean height (trapezoid rule);
+- ``steps_to_90``: the first logged env step at which the test return reached 90% of the
+  best test return any cell of the same env reached (empty if never), so the column
+  compares algorithms on one bar;
+- ``wall_s`` (training), ``env_steps_per_s``, ``mixer_cost`` (sum over blocks of
+  |N_kappa(J)|), ``largest_neighbourhood``, the blocks, the status and any error.
+
+Across seeds (``aggregates.csv``, one row per env and variant): mean final return and
+its 95% stratified-bootstrap interval, interquartile mean, median, mean AUC and wall
+time.  ``marl_eval.json`` holds the same evaluations in marl-eval's raw-data layout
+(env -> task -> algorithm -> run -> step_k / absolute_metrics).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from locfacmac.files import write_text
+from locfacmac.metrics_log import format_value
+from studies.cell_run import read_result
+from studies.cells import Cell
+from studies.stats import iqm, stratified_bootstrap
+
+RESULT_COLUMNS = ("env", "alg", "partition", "variant", "kappa", "seed", "status", "final_return",
+                  "final_return_low", "final_return_high", "best_test_return", "auc", "steps_to_90", "t_env",
+                  "wall_s", "env_steps_per_s", "n_blocks", "mixer_cost", "largest_neighbourhood", "blocks",
+                  "error")  # fmt: skip
+TIMING = ("wall_s", "env_steps_per_s")
+AGGREGATE_COLUMNS = ("env", "variant", "alg", "partition", "kappa", "n_blocks", "mixer_cost", "seeds",
+                     "final_mean", "final_ci_low", "final_ci_high", "final_iqm", "final_median", "auc_mean",
+                     "steps_to_90_median", "wall_s_mean")  # fmt: skip
+
+
+def read_curve(cell_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_env, test_return_mean)`` of a cell's metrics.csv (empty arrays if none)."""
+    path = cell_dir / "metrics.csv"
+    if not path.is_file():
+        return np.zeros(0), np.zeros(0)
+    rows = [r for r in csv.DictReader(path.open()) if r.get("test_return_mean")]
+    return (np.array([float(r["t_env"]) for r in rows]), np.array([float(r["test_return_mean"]) for r in rows]))
+
+
+def curve_auc(t: np.ndarray, y: np.ndarray) -> float:
+    if len(t) == 0:
+        return float("nan")
+    if len(t) == 1 or t[-1] == t[0]:
+        return float(y[-1])
+    return float(np.trapezoid(y, t) / (t[-1] - t[0]))
+
+
+def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
+    """One row per cell, with the curve-based columns filled in."""
+    rows, curves = [], {}
+    for cell in cells:
+        result = read_result(out / cell.path) or {"status": "pending"}
+        t, y = read_curve(out / cell.path)
+        curves[cell.path] = (t, y)
+        done = result["status"] == "done"
+        wall = result.get("train_wall_s", float("nan"))
+        rows.append({
+            "env": cell.env, "alg": cell.alg, "partition": cell.partition, "variant": cell.variant,
+            "kappa": cell.kappa, "seed": cell.seed, "status": result["status"],
+            "final_return": result.get("final_return", float("nan")) if done else float("nan"),
+            "final_return_low": result.get("final_return_low", float("nan")),
+            "final_return_high": result.get("final_return_high", float("nan")),
+            "best_test_return": float(y.max()) if len(y) else float("nan"), "auc": curve_auc(t, y),
+            "t_env": result.get("t_env", int(t[-1]) if len(t) else 0), "wall_s": wall,
+            "env_steps_per_s": result["t_env"] / wall if done and wall > 0 else float("nan"),
+            "n_blocks": len(cell.blocks), "mixer_cost": cell.mixer_cost,
+            "largest_neighbourhood": cell.largest_neighbourhood,
+            "blocks": json.dumps([list(b) for b in cell.blocks]), "error": result.get("error", ""),
+        })  # fmt: skip
+    for env in {r["env"] for r in rows}:
+        best = np.nanmax([r["best_test_return"] for r in rows if r["env"] == env] + [-math.inf])
+        bar = best - 0.1 * abs(best)
+        for row, cell in zip(rows, cells):
+            if row["env"] == env:
+                t, y = curves[cell.path]
+                reached = np.nonzero(y >= bar)[0] if np.isfinite(bar) else []
+                row["steps_to_90"] = int(t[reached[0]]) if len(reached) else float("nan")
+    return rows
+
+
+def final_scores(rows: list[dict[str, Any]], env: str, variant: str) -> np.ndarray:
+    return np.array([r["final_return"] for r in rows if r["env"] == env and r["variant"] == variant
+                     and r["status"] == "done"])  # fmt: skip
+
+
+def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (env, variant) over its finished seeds, in the order the cells came."""
+    seen: dict[tuple[str, str], dict[str, Any]] = {}
+    for r in rows:
+        seen.setdefault((r["env"], r["variant"]), r)
+    table = []
+    for (env, variant), first in seen.items():
+        scores = final_scores(rows, env, variant)
+        mine = [r for r in rows if r["env"] == env and r["variant"] == variant and r["status"] == "done"]
+        low, high = stratified_bootstrap([scores], np.mean) if len(scores) else (float("nan"), float("nan"))
+        table.append({
+            "env": env, "variant": variant, "alg": first["alg"], "partition": first["partition"],
+            "kappa": first["kappa"], "n_blocks": first["n_blocks"], "mixer_cost": first["mixer_cost"],
+            "seeds": len(scores), "final_mean": float(np.mean(scores)) if len(scores) else float("nan"),
+            "final_ci_low": low, "final_ci_high": high,
+            "final_iqm": iqm(scores) if len(scores) else float("nan"),
+            "final_median": float(np.median(scores)) if len(scores) else float("nan"),
+            "auc_mean": float(np.mean([r["auc"] for r in mine])) if mine else float("nan"),
+            "steps_to_90_median": float(np.nanmedian([r["steps_to_90"] for r in mine]))
+            if mine and any(np.isfinite(r["steps_to_90"]) for r in mine) else float("nan"),
+            "wall_s_mean": float(np.mean([r["wall_s"] for r in mine])) if mine else float("nan"),
+        })  # fmt: skip
+    return table
+
+
+def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, columns, lineterminator="\n", extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: format_value(row.get(k)) for k in columns})
+    return buffer.getvalue()
+
+
+def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The evaluations in marl-eval's raw-data layout.  Each logged test is a ``step_k``
+    (its ``return`` list holds the mean of that test's greedy episodes, as metrics.csv
+    keeps no per-episode values); ``absolute_metrics.return`` lists the final evaluation's
+    per-episode returns."""
+    data: dict[str, Any] = {}
+    for cell, row in zip(cells, rows):
+        if row["status"] != "done":
+            continue
+        result = read_result(out / cell.path) or {}
+        t, y = read_curve(out / cell.path)
+        run = {f"step_{k}": {"step_count": int(tk), "return": [float(yk)]} for k, (tk, yk) in enumerate(zip(t, y))}
+        run["absolute_metrics"] = {"return": result.get("final_returns", [])}
+        task = data.setdefault(cell.config.env, {}).setdefault(cell.env, {})
+        task.setdefault(cell.variant, {})[f"seed_{cell.seed}"] = run
+    return data
+
+
+def write_results(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``results.csv``, ``aggregates.csv`` and ``marl_eval.json``; returns the aggregates."""
+    table = aggregate(rows)
+    write_text(out / "results.csv", csv_text(rows, RESULT_COLUMNS))
+    write_text(out / "aggregates.csv", csv_text(table, AGGREGATE_COLUMNS))
+    write_text(out / "marl_eval.json", json.dumps(marl_eval(out, cells, rows), indent=1))
+    return table

@@ -1,0 +1,225 @@
+"""The typed study config: what to discover, which partitions, which algorithms, seeds and budgets.
+
+A study is a grid of cells, one ``locfac train`` run each: (env, algorithm, partition,
+kappa, seed).  Every field has a default; YAML (``--config`` or a preset in
+``studies/presets/``) only overrides them.  Sections:
+
+``envs``        a list of ``{name, args, steps, train, label}`` (``args`` are env overrides,
+                ``steps`` and ``train`` override the study's for that env)
+``discovery``   ``locfac discover`` settings (``set`` takes any DiscoverConfig field)
+``partitions``  the ``top`` N candidates of ``locfac partition`` plus ``fixed`` references
+``algorithms``  any of the registry's names; baselines with a fixed partition get one cell
+``kappas``, ``seeds``, ``steps``, ``train`` (TrainConfig overrides for every cell)
+``evaluation``  greedy episodes for each cell's final return
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from locfacmac.algorithms import ALGORITHMS, algorithm
+from locfacmac.configs import config_from_overrides, positive_int
+from locfacmac.envs import ENVS
+from locfacmac.errors import InvalidInput
+from locfacmac.partition_spec import NAMED_SPECS
+from locfacmac.train_config import TrainConfig
+from studies.presets import PRESETS, preset_names
+
+# Fields a study owns per cell; setting them in ``train`` would break the grid.
+CELL_FIELDS = ("env", "env_args", "alg", "partition", "graph", "kappa", "seed", "steps")
+GRAPHS = ("discovered", "true")
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    name: str = "hallway"
+    args: dict[str, Any] = field(default_factory=dict)
+    steps: int | None = None  # None: the study's steps
+    train: dict[str, Any] = field(default_factory=dict)  # TrainConfig overrides for this env
+    label: str | None = None  # None: the env name
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+    def validate(self) -> None:
+        if self.name not in ENVS:
+            raise InvalidInput(f"study: unknown env {self.name!r}; valid envs are {', '.join(ENVS)}")
+        if self.steps is not None:
+            positive_int(f"study env {self.key}", "steps", self.steps)
+        check_train_overrides(self.train, f"study env {self.key}")
+        if not is_label(self.key):
+            raise InvalidInput(f"study env label {self.key!r}: use letters, digits, - and _ only")
+
+
+@dataclass(frozen=True)
+class DiscoverySettings:
+    enabled: bool = True
+    steps: int = 40_000
+    num_envs: int = 8
+    seed: int = 0
+    set: dict[str, Any] = field(default_factory=dict)  # any other DiscoverConfig field
+
+    def validate(self) -> None:
+        positive_int("study discovery", "steps", self.steps)
+        positive_int("study discovery", "num_envs", self.num_envs)
+        if not isinstance(self.enabled, bool):
+            raise InvalidInput(f"study discovery: enabled must be true or false, got {self.enabled!r}")
+
+
+@dataclass(frozen=True)
+class PartitionSettings:
+    top: int = 2  # candidates of `locfac partition`, best first
+    # references: single, singletons, groups, true, a JSON file or partitions.json#N (any
+    # `locfac train` SPEC), or {label: blocks} / {label: SPEC} to name it
+    fixed: tuple[str | dict[str, list[list[int]]], ...] = ("groups",)
+    methods: tuple[str, ...] | None = None  # proposers; None: all
+    max_block_size: int | None = None
+    graph: str = "discovered"  # kappa hops on the discovered graph, or on the env's true graph
+
+    def validate(self) -> None:
+        if isinstance(self.top, bool) or not isinstance(self.top, int) or self.top < 0:
+            raise InvalidInput(f"study partitions: top must be a count >= 0, got {self.top!r}")
+        for spec in self.fixed:
+            if isinstance(spec, dict):
+                (label, value), = spec.items() if len(spec) == 1 else ((None, None),)
+                if not is_label(label) or not isinstance(value, (list, str)):
+                    raise InvalidInput(f"study partitions: a partition of your own is {{label: [[agents], ...]}} "
+                                       f"or {{label: SPEC}} with a label of letters, digits, - and _; got {spec!r}")  # fmt: skip
+            elif not isinstance(spec, str) or not (spec in NAMED_SPECS or ".json" in spec.lower()):
+                raise InvalidInput(f"study partitions: fixed reference {spec!r} is not one of "
+                                   f"{', '.join(NAMED_SPECS)}, a .json file, file.json#N or {{label: blocks}}")  # fmt: skip
+        if self.max_block_size is not None:
+            positive_int("study partitions", "max_block_size", self.max_block_size)
+        if self.graph not in GRAPHS:
+            raise InvalidInput(f"study partitions: graph must be one of {', '.join(GRAPHS)}, got {self.graph!r}")
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    episodes: int = 32
+    seed: int = 12_345
+
+    def validate(self) -> None:
+        positive_int("study evaluation", "episodes", self.episodes)
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    name: str = "study"
+    envs: tuple[EnvEntry, ...] = (EnvEntry(),)
+    discovery: DiscoverySettings = DiscoverySettings()
+    partitions: PartitionSettings = PartitionSettings()
+    algorithms: tuple[str, ...] = ("locfacmac", "facmac", "lomaq", "qmix")
+    kappas: tuple[int, ...] = (1,)
+    seeds: tuple[int, ...] = (0, 1, 2)
+    steps: int = 200_000
+    train: dict[str, Any] = field(default_factory=lambda: {"threads": 1})
+    evaluation: EvaluationSettings = EvaluationSettings()
+
+    def validate(self) -> None:
+        if not self.envs:
+            raise InvalidInput("study: envs is empty; name at least one environment")
+        for entry in self.envs:
+            entry.validate()
+        keys = [e.key for e in self.envs]
+        if len(set(keys)) != len(keys):
+            raise InvalidInput(f"study: env labels must differ, got {keys}; give each entry a label")
+        for section in (self.discovery, self.partitions, self.evaluation):
+            section.validate()
+        if not self.algorithms:
+            raise InvalidInput("study: algorithms is empty")
+        for name in self.algorithms:
+            algorithm(name)
+        if not self.seeds or len(set(self.seeds)) != len(self.seeds):
+            raise InvalidInput(f"study: seeds must be distinct and at least one, got {list(self.seeds)}")
+        for seed in self.seeds:
+            if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+                raise InvalidInput(f"study: seeds must be integers >= 0, got {seed!r}")
+        if not self.kappas or any(isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in self.kappas):
+            raise InvalidInput(f"study: kappas must be integers >= 0, got {list(self.kappas)}")
+        positive_int("study", "steps", self.steps)
+        check_train_overrides(self.train, "study")
+        free = [a for a in self.algorithms if ALGORITHMS[a].partition is None]
+        if free and not (self.partitions.fixed or (self.discovery.enabled and self.partitions.top)):
+            raise InvalidInput(f"study: {', '.join(free)} need partitions; set partitions.top with discovery "
+                               "enabled, or partitions.fixed")  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def is_label(text: object) -> bool:
+    return isinstance(text, str) and text.replace("-", "").replace("_", "").isalnum()
+
+
+def check_train_overrides(overrides: dict[str, Any], owner: str) -> None:
+    if not isinstance(overrides, dict):
+        raise InvalidInput(f"{owner}: train must be a mapping of TrainConfig fields")
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    for key in overrides:
+        if key in CELL_FIELDS:
+            raise InvalidInput(f"{owner}: train.{key} is set per cell by the study; use the study's own fields")
+        if key not in names:
+            raise InvalidInput(f"{owner}: unknown train setting {key!r}")
+
+
+def study_from_mapping(data: dict[str, Any], owner: str = "study") -> StudyConfig:
+    """A validated StudyConfig from a (YAML) mapping of overrides."""
+    if not isinstance(data, dict):
+        raise InvalidInput(f"{owner}: expected a mapping of study fields")
+    data = dict(data)
+    sections = {"discovery": DiscoverySettings, "partitions": PartitionSettings, "evaluation": EvaluationSettings}
+    for key, cls in sections.items():
+        if key in data:
+            if not isinstance(data[key], dict):
+                raise InvalidInput(f"{owner}: {key} must be a mapping")
+            value = dict(data[key])
+            for listed in ("fixed", "methods"):
+                if isinstance(value.get(listed), list):
+                    value[listed] = tuple(value[listed])
+            data[key] = config_from_overrides(cls, value, f"{owner} {key}")
+    if "envs" in data:
+        entries = data["envs"]
+        if not isinstance(entries, list):
+            raise InvalidInput(f"{owner}: envs must be a list of env names or mappings")
+        data["envs"] = tuple(
+            config_from_overrides(EnvEntry, {"name": e} if isinstance(e, str) else e, f"{owner} env")
+            for e in entries
+        )
+    for key in ("algorithms", "kappas", "seeds"):
+        if key in data:
+            if not isinstance(data[key], list):
+                raise InvalidInput(f"{owner}: {key} must be a list")
+            data[key] = tuple(data[key])
+    if "train" in data:
+        data["train"] = {**StudyConfig().train, **data["train"]} if isinstance(data["train"], dict) else data["train"]
+    return config_from_overrides(StudyConfig, data, owner)
+
+
+def load_study(preset: str | None = None, path: str | None = None,
+               overrides: dict[str, Any] | None = None) -> StudyConfig:  # fmt: skip
+    """The study of a preset name or a YAML file (exactly one of them), with top-level
+    fields replaced by ``overrides`` (``locfac study --set steps=100000``)."""
+    if (preset is None) == (path is None):
+        raise InvalidInput("locfac study: give exactly one of --preset and --config")
+    if preset is not None:
+        file = PRESETS / f"{preset}.yaml"
+        if not file.is_file():
+            raise InvalidInput(f"unknown preset {preset!r}; presets are {', '.join(preset_names())}")
+        data, owner = yaml.safe_load(file.read_text()), f"preset {preset}"
+    else:
+        try:
+            data, owner = yaml.safe_load(Path(path).read_text()), f"--config {path}"
+        except OSError as error:
+            raise InvalidInput(f"--config {path}: cannot read ({error.strerror})") from None
+        except yaml.YAMLError as error:
+            raise InvalidInput(f"--config {path}: not valid YAML ({str(error).splitlines()[0]})") from None
+    if overrides and isinstance(data, dict):
+        data = {**data, **overrides}
+    return study_from_mapping(data, owner)

@@ -1,0 +1,181 @@
+"""`locfac study` end to end on a tiny hallway study: outputs, resume after a kill, a failing
+cell, and the Ray backend against the local one."""
+
+import csv
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from studies.cli import main
+from studies.pipeline import run_study
+from studies.results import TIMING
+from studies.study_config import study_from_mapping
+
+TINY = {
+    "name": "tiny",
+    "envs": [{"name": "hallway", "label": "h22",
+              "args": {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 20}}],
+    "discovery": {"steps": 400, "num_envs": 4},
+    "partitions": {"top": 1, "fixed": []},  # 400 discovery steps find noise: any partition will do
+    "algorithms": ["locfacmac", "qmix"],
+    "seeds": [0],
+    "steps": 800,
+    "train": {"num_envs": 4, "batch_size": 8, "log_interval": 200, "test_episodes": 4,
+              "checkpoint_interval": 200, "epsilon_anneal_steps": 400},
+    "evaluation": {"episodes": 8},
+}  # fmt: skip
+
+
+def rows_without_timing(path: Path) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIMING} for row in csv.DictReader(path.open())]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study")
+    summary = run_study(study_from_mapping(TINY), out, workers=2, show_progress=False)
+    return out, summary
+
+
+def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
+    out, summary = finished
+    assert (summary.cells, summary.done, summary.failed) == (2, 2, 0)
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert sorted((r["alg"], r["partition"]) for r in rows) == [("locfacmac", "top0"), ("qmix", "single")]
+    assert all(r["status"] == "done" and float(r["final_return"]) >= 0 for r in rows)
+    assert [r["mixer_cost"] for r in rows if r["alg"] == "qmix"] == ["4"]  # one block: N_kappa is everyone
+    report = (out / "report.md").read_text()
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
+    assert len(images) >= 5
+    for image in images:
+        assert (out / image).is_file(), image
+    assert "Loc-FACMAC against the baselines" in report
+    for name in ("aggregates.csv", "marl_eval.json", "cells.csv", "study.yaml"):
+        assert (out / name).is_file()
+
+
+def test_marl_eval_export_has_the_raw_data_layout(finished):
+    import json
+
+    out, _ = finished
+    data = json.loads((out / "marl_eval.json").read_text())
+    run = data["hallway"]["h22"]["qmix"]["seed_0"]
+    steps = [k for k in run if k.startswith("step_")]
+    assert len(steps) >= 4 and all(set(run[k]) == {"step_count", "return"} for k in steps)
+    assert len(run["absolute_metrics"]["return"]) == TINY["evaluation"]["episodes"]
+
+
+def test_rerunning_a_finished_study_skips_every_cell(finished):
+    out, _ = finished
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("result.json")}
+    summary = run_study(study_from_mapping(TINY), out, workers=2, show_progress=False)
+    assert (summary.skipped, summary.done) == (2, 2)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("result.json")} == before
+
+
+def test_a_study_killed_after_its_first_cell_resumes_and_ends_as_an_uninterrupted_one(finished, tmp_path):
+    out = tmp_path / "killed"
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump(TINY))
+    process = subprocess.Popen([sys.executable, "-m", "studies.cli", "study", "--config", str(config), "--out",
+                                str(out), "--workers", "1", "--quiet"], start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and len(list(out.rglob("result.json"))) < 1:
+        time.sleep(0.2)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    first = list(out.rglob("result.json"))
+    assert len(first) == 1, "the first cell did not finish in time"
+    stamp = first[0].stat().st_mtime_ns
+    summary = run_study(study_from_mapping(TINY), out, workers=1, show_progress=False)
+    assert (summary.skipped, summary.done) == (1, 2)
+    assert first[0].stat().st_mtime_ns == stamp  # the finished cell was not run again
+    assert rows_without_timing(out / "results.csv") == rows_without_timing(finished[0] / "results.csv")
+
+
+def test_a_failing_cell_is_recorded_and_the_others_finish(tmp_path):
+    study = dict(TINY, train={**TINY["train"], "actor_lr": 1e30})  # the actor-critic cell diverges
+    summary = run_study(study_from_mapping(study), tmp_path, workers=2, show_progress=False)
+    rows = {r["alg"]: r for r in csv.DictReader((tmp_path / "results.csv").open())}
+    assert (summary.done, summary.failed) == (1, 1)
+    assert rows["qmix"]["status"] == "done"
+    assert rows["locfacmac"]["status"] == "failed"
+    assert rows["locfacmac"]["error"].startswith("TrainingDiverged: training diverged at t_env")
+    assert "## Failed cells" in (tmp_path / "report.md").read_text()
+
+
+def test_the_ray_backend_gives_the_local_backends_results(finished, tmp_path):
+    pytest.importorskip("ray")
+    run_study(study_from_mapping(TINY), tmp_path, backend="ray", workers=2, show_progress=False)
+    assert rows_without_timing(tmp_path / "results.csv") == rows_without_timing(finished[0] / "results.csv")
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"algorithms": ["nope"]}, "unknown algorithm 'nope'"),
+        ({"seeds": [0, 0]}, "study: seeds must be distinct"),
+        ({"train": {"env": "bcn"}}, "study: train.env is set per cell by the study"),
+        ({"train": {"bogus": 1}}, "study: unknown train setting 'bogus'"),
+        ({"partitions": {"fixed": ["all"]}}, "fixed reference 'all' is not one of"),
+        ({"envs": [{"name": "maze"}]}, "study: unknown env 'maze'"),
+        ({"colour": "red"}, "unknown setting 'colour'"),
+    ],
+)
+def test_bad_study_configs_name_the_problem_with_exit_code_2(tmp_path, capsys, change, message):
+    config = tmp_path / "bad.yaml"
+    config.write_text(yaml.safe_dump({**TINY, **change}))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["study", "--config", str(config), "--out", str(tmp_path / "out")])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_different_study_in_the_same_folder_is_refused(finished, capsys):
+    out, _ = finished
+    config = out.parent / "other.yaml"
+    config.write_text(yaml.safe_dump({**TINY, "seeds": [5]}))
+    with pytest.raises(SystemExit):
+        main(["study", "--config", str(config), "--out", str(out)])
+    assert "holds a different study" in capsys.readouterr().err
+
+
+def test_every_preset_loads_and_expands(tmp_path):
+    from locfacmac.envs import make_env
+    from partitioning import Partition
+    from studies.cells import env_cells
+    from studies.presets import preset_names
+    from studies.study_config import load_study
+
+    assert {"quick", "hallway", "multi_cartpole", "bcn", "ablation-hallway"} <= set(preset_names())
+    for name in preset_names():
+        study = load_study(preset=name)
+        for entry in study.envs:
+            env = make_env(entry.name, **entry.args)
+            cells = env_cells(study, entry, env, [Partition.singletons(env.n_agents)], None)
+            assert cells and len({c.path for c in cells}) == len(cells)
+
+
+def test_a_ray_task_on_a_node_without_the_study_folder_sends_its_files_back(finished, tmp_path):
+    from studies.backends import ray_cell
+    from studies.cell_run import unpack_dir
+
+    out, _ = finished
+    cell_dir = next(p.parent for p in out.rglob("result.json") if "qmix" in str(p))
+    config = yaml.safe_load((cell_dir / "config.yaml").read_text())
+    # a token that does not match: the task cannot see the study folder, so it trains in scratch
+    result, files = ray_cell("not-this-study", str(out), "elsewhere", config, 8, 12_345, b"")
+    assert result["status"] == "done" and files is not None
+    unpack_dir(files, tmp_path)
+    assert {"config.yaml", "metrics.csv", "final.pt", "result.json"} <= {p.name for p in tmp_path.iterdir()}
+    assert rows_without_timing(tmp_path / "metrics.csv") == rows_without_timing(cell_dir / "metrics.csv")
