@@ -28,8 +28,8 @@ from locfacmac.envs.drawing import colour, new_figure
 from locfacmac.files import atomic_path, write_text
 from studies.cell_run import read_result
 from studies.cells import Cell
-from studies.results import read_curve
-from studies.stats import bootstrap_mean_band, improvement_percent, probability_of_improvement
+from studies.results import best_of, comparisons, read_curve
+from studies.stats import bootstrap_mean_band
 from studies.study_config import StudyConfig
 
 POINTS = 40  # curve grid
@@ -140,31 +140,19 @@ def final_table(table: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
-def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:
-    rows = [r for r in table if r["alg"] == alg and r["seeds"]]
-    return max(rows, key=lambda r: r["final_mean"]) if rows else None
-
-
-def comparison(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> tuple[list[str], list[str]]:
-    """The improvement table of Loc-FACMAC's best partition over every other algorithm's best variant."""
-    ours = best_of(table, "locfacmac")
-    if ours is None:
+def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
+    """The improvement table of Loc-FACMAC's best partition over every other algorithm's
+    best variant, and the phrases the summary quotes."""
+    if not found:
         return [], []
-    mine = [r["final_return"] for r in rows if r["env"] == env and r["variant"] == ours["variant"] and r["status"] == "done"]
-    lines = [f"Loc-FACMAC here is its best partition, **{ours['variant']}**.", "",
+    lines = [f"Loc-FACMAC here is its best partition, **{found[0]['variant']}**.", "",
              "| baseline | its final return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) |",
              "|---|---:|---:|---:|"]  # fmt: skip
     said = []
-    for alg in dict.fromkeys(r["alg"] for r in table):
-        base = best_of(table, alg) if alg != "locfacmac" else None
-        if base is None:
-            continue
-        theirs = [r["final_return"] for r in rows if r["env"] == env and r["variant"] == base["variant"]
-                  and r["status"] == "done"]  # fmt: skip
-        gain = improvement_percent(ours["final_mean"], base["final_mean"])
-        p = probability_of_improvement([np.array(mine)], [np.array(theirs)])
-        lines.append(f"| {base['variant']} | {fmt(base['final_mean'])} | {fmt(gain)}% | {fmt(p, 2)} |")
-        said.append(f"{fmt(gain)}% over {base['variant']}")
+    for c in found:
+        lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {fmt(c['improvement_percent'])}% | "
+                     f"{fmt(c['probability_of_improvement'], 2)} |")  # fmt: skip
+        said.append(f"{fmt(c['improvement_percent'])}% over {c['baseline']}")
     return lines, said
 
 
@@ -203,7 +191,7 @@ def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows
               "stratified-bootstrap interval; AUC is the learning curve's mean height; steps to 90% is the median "
               "first step reaching 90% of the best test return seen on this env.", ""]  # fmt: skip
     lines += final_table(table) + [""]
-    improvement, said = comparison(rows, table, env)
+    improvement, said = comparison_lines(comparisons(rows, table, env))
     if improvement:
         lines += ["### Loc-FACMAC against the baselines", ""] + improvement + [""]
     draw_ablation(table, figures / f"{env}_ablation.png", f"{env}: partition ablation and compute trade-off")
@@ -231,6 +219,15 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str]) -> str:
     ours = best_of(table, "locfacmac")
     if ours is not None and said:
         text += f" Loc-FACMAC's best partition ({ours['variant']}) scores {'; '.join(said)}."
+    # FACMAC is Loc-FACMAC with one block, so it is the ablation's 1-block point
+    ladder = sorted((r["n_blocks"], r["final_mean"], r["variant"]) for r in finished
+                    if r["alg"] == "locfacmac" or r["alg"] == "facmac")  # fmt: skip
+    if len({n for n, _, _ in ladder}) > 1:
+        means = [m for _, m, _ in ladder]
+        rising = all(a <= b for a, b in zip(means, means[1:]))
+        points = ", ".join(f"{n} block{'s' if n != 1 else ''} {fmt(m)} ({v})" for n, m, v in ladder)
+        text += (f" More blocks {'never scored lower' if rising else 'did not always score higher'} here: "
+                 f"{points}.")  # fmt: skip
     return text
 
 
@@ -243,7 +240,7 @@ def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[di
              f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
              f"{', '.join(study.algorithms)} on {', '.join(e.key for e in study.envs)}, seeds {list(study.seeds)}, "
              f"kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
-             "for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
+             "Loc-FACMAC against the baselines: `comparisons.csv`; for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
     for entry in study.envs:
         env_cells = [c for c in cells if c.env == entry.key]
         env_rows = [r for r in rows if r["env"] == entry.key]
@@ -261,7 +258,8 @@ def copy_report(out: Path, dest: Path) -> Path:
     (without the run directories' checkpoints), e.g. to commit under ``results/``."""
     report = (out / "report.md").read_text()
     linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    names = ["report.md", "study.yaml", "results.csv", "aggregates.csv", "marl_eval.json", "cells.csv"]
+    names = ["report.md", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "marl_eval.json",
+             "cells.csv"]
     for name in names + linked + [p.with_suffix(".svg").as_posix() for p in map(Path, linked)]:
         source = out / name
         if source.is_file():

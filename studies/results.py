@@ -14,7 +14,9 @@ Per cell (``results.csv``):
 
 Across seeds (``aggregates.csv``, one row per env and variant): mean final return and
 its 95% stratified-bootstrap interval, interquartile mean, median, mean AUC and wall
-time.  ``marl_eval.json`` holds the same evaluations in marl-eval's raw-data layout
+time.  ``comparisons.csv``: Loc-FACMAC's best variant against every other algorithm's
+best, as the improvement in percent and the probability of improvement.
+``marl_eval.json`` holds the same evaluations in marl-eval's raw-data layout
 (env -> task -> algorithm -> run -> step_k / absolute_metrics).
 """
 
@@ -33,7 +35,7 @@ from locfacmac.files import write_text
 from locfacmac.metrics_log import format_value
 from studies.cell_run import read_result
 from studies.cells import Cell
-from studies.stats import iqm, stratified_bootstrap
+from studies.stats import improvement_percent, iqm, probability_of_improvement, stratified_bootstrap
 
 RESULT_COLUMNS = ("env", "alg", "partition", "variant", "kappa", "seed", "status", "final_return",
                   "final_return_low", "final_return_high", "best_test_return", "auc", "steps_to_90", "t_env",
@@ -43,6 +45,9 @@ TIMING = ("wall_s", "env_steps_per_s")
 AGGREGATE_COLUMNS = ("env", "variant", "alg", "partition", "kappa", "n_blocks", "mixer_cost", "seeds",
                      "final_mean", "final_ci_low", "final_ci_high", "final_iqm", "final_median", "auc_mean",
                      "steps_to_90_median", "wall_s_mean")  # fmt: skip
+
+COMPARISON_COLUMNS = ("env", "variant", "baseline", "mean", "baseline_mean", "improvement_percent",
+                      "probability_of_improvement")  # fmt: skip
 
 
 def read_curve(cell_dir: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -125,6 +130,32 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return table
 
 
+def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:
+    """``alg``'s variant with the highest mean final return (its best partition and kappa)."""
+    rows = [r for r in table if r["alg"] == alg and r["seeds"]]
+    return max(rows, key=lambda r: r["final_mean"]) if rows else None
+
+
+def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> list[dict[str, Any]]:
+    """Loc-FACMAC's best variant on ``env`` against every other algorithm's best variant:
+    the improvement of the mean final return in percent (the paper's headline measure) and
+    the probability of improvement over seeds."""
+    table = [t for t in table if t["env"] == env]
+    ours = best_of(table, "locfacmac")
+    if ours is None:
+        return []
+    found = []
+    for alg in dict.fromkeys(t["alg"] for t in table):
+        base = best_of(table, alg) if alg != "locfacmac" else None
+        if base is not None:
+            found.append({"env": env, "variant": ours["variant"], "baseline": base["variant"],
+                          "mean": ours["final_mean"], "baseline_mean": base["final_mean"],
+                          "improvement_percent": improvement_percent(ours["final_mean"], base["final_mean"]),
+                          "probability_of_improvement": probability_of_improvement(
+                              [final_scores(rows, env, ours["variant"])], [final_scores(rows, env, base["variant"])])})  # fmt: skip
+    return found
+
+
 def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, columns, lineterminator="\n", extrasaction="ignore")
@@ -153,9 +184,11 @@ def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[
 
 
 def write_results(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """``results.csv``, ``aggregates.csv`` and ``marl_eval.json``; returns the aggregates."""
+    """``results.csv``, ``aggregates.csv``, ``comparisons.csv`` and ``marl_eval.json``; returns the aggregates."""
     table = aggregate(rows)
     write_text(out / "results.csv", csv_text(rows, RESULT_COLUMNS))
     write_text(out / "aggregates.csv", csv_text(table, AGGREGATE_COLUMNS))
+    found = [c for env in dict.fromkeys(r["env"] for r in rows) for c in comparisons(rows, table, env)]
+    write_text(out / "comparisons.csv", csv_text(found, COMPARISON_COLUMNS))
     write_text(out / "marl_eval.json", json.dumps(marl_eval(out, cells, rows), indent=1))
     return table

@@ -57,7 +57,10 @@ def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
     for image in images:
         assert (out / image).is_file(), image
     assert "Loc-FACMAC against the baselines" in report
-    for name in ("aggregates.csv", "marl_eval.json", "cells.csv", "study.yaml"):
+    compared = list(csv.DictReader((out / "comparisons.csv").open()))
+    assert [(c["variant"], c["baseline"]) for c in compared] == [("locfacmac[top0]", "qmix")]
+    assert 0 <= float(compared[0]["probability_of_improvement"]) <= 1
+    for name in ("aggregates.csv", "comparisons.csv", "marl_eval.json", "cells.csv", "study.yaml"):
         assert (out / name).is_file()
 
 
