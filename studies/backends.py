@@ -12,17 +12,20 @@ had (a partial checkpoint), and sends the files back for the driver to write.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import secrets
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from locfacmac.errors import InvalidInput
-from studies.cell_run import pack_dir, run_cell, unpack_dir
+from locfacmac.files import write_text
+from studies.cell_run import RESULT, pack_dir, run_cell, unpack_dir
 from studies.cells import Cell
 
 BACKENDS = ("local", "ray")
@@ -39,24 +42,47 @@ def cell_args(study_dir: Path, cell: Cell, episodes: int, eval_seed: int) -> tup
 
 
 def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
-              on_tick: Any = None) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
-    """Cells in a pool of ``workers`` fresh (spawned) processes, in order of submission."""
+              on_tick: Any = None, work: Callable[..., dict[str, Any]] = run_cell,
+              ) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
+    """Cells in a pool of ``workers`` fresh (spawned) processes.
+
+    A worker that dies outright (killed for memory, a segfault) breaks the whole pool:
+    the cells that had started are recorded as failed (a re-run resumes them from their
+    checkpoints) and the ones that had not are run in a new pool."""
     # spawn, not fork: the parent has already used torch's thread pools (discovery), and a
     # forked child can deadlock in them
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-        pending = {pool.submit(run_cell, *cell_args(study_dir, c, episodes, eval_seed)): c for c in cells}
-        try:
-            while pending:
-                done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield pending.pop(future), future.result()
-                if on_tick is not None:
-                    on_tick()
-        except BaseException:
-            for future in pending:
-                future.cancel()
-            raise
+    queue, breaks = list(cells), {c.path: 0 for c in cells}
+    while queue:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            pending = {pool.submit(work, *cell_args(study_dir, c, episodes, eval_seed)): c for c in queue}
+            queue = []
+            try:
+                while pending:
+                    done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        cell = pending.pop(future)
+                        try:
+                            yield cell, future.result()
+                        except BrokenProcessPool:
+                            breaks[cell.path] += 1
+                            if (study_dir / cell.path / "metrics.csv").exists() or breaks[cell.path] > 2:
+                                yield cell, record_failure(study_dir / cell.path, "the worker process died "
+                                                           "(killed for memory, or a crash outside Python)")  # fmt: skip
+                            else:
+                                queue.append(cell)
+                    if on_tick is not None:
+                        on_tick()
+            except BaseException:
+                for future in pending:
+                    future.cancel()
+                raise
+
+
+def record_failure(cell_dir: Path, error: str) -> dict[str, Any]:
+    result = {"status": "failed", "error": error}
+    write_text(cell_dir / RESULT, json.dumps(result, indent=1))
+    return result
 
 
 def ray_cell(token: str, study_dir: str, cell_path: str, config: dict[str, Any], episodes: int,

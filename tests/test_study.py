@@ -182,3 +182,26 @@ def test_a_ray_task_on_a_node_without_the_study_folder_sends_its_files_back(fini
     unpack_dir(files, tmp_path)
     assert {"config.yaml", "metrics.csv", "final.pt", "result.json"} <= {p.name for p in tmp_path.iterdir()}
     assert rows_without_timing(tmp_path / "metrics.csv") == rows_without_timing(cell_dir / "metrics.csv")
+
+
+def crash_in_qmix(cell_dir, config, episodes, eval_seed):
+    """A cell worker that dies outright (no exception to catch) in the qmix cell."""
+    from studies.cell_run import run_cell
+
+    if "/qmix/" in cell_dir:
+        Path(cell_dir).mkdir(parents=True, exist_ok=True)
+        (Path(cell_dir) / "metrics.csv").write_text("t_env\n")  # it had started
+        os._exit(1)
+    return run_cell(cell_dir, config, episodes, eval_seed)
+
+
+def test_a_worker_that_dies_fails_its_cell_and_the_rest_run_in_a_new_pool(tmp_path):
+    from studies.backends import run_local
+    from studies.pipeline import plan_cells
+
+    study = study_from_mapping({**TINY, "algorithms": ["qmix", "locfacmac"], "discovery": {"enabled": False},
+                                "partitions": {"top": 0, "fixed": ["groups"]}})  # fmt: skip
+    cells = plan_cells(study, tmp_path, show_progress=False)
+    outcome = {c.alg: r for c, r in run_local(tmp_path, cells, 4, 0, workers=1, work=crash_in_qmix)}
+    assert outcome["qmix"]["status"] == "failed" and "worker process died" in outcome["qmix"]["error"]
+    assert outcome["locfacmac"]["status"] == "done"  # it had not started when the pool broke
