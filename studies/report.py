@@ -28,6 +28,7 @@ from locfacmac.envs.drawing import colour, new_figure
 from locfacmac.files import atomic_path, write_text
 from studies.cell_run import read_result
 from studies.cells import Cell
+from studies.report_html import write_html
 from studies.results import best_of, comparisons, read_curve
 from studies.stats import bootstrap_mean_band
 from studies.study_config import StudyConfig
@@ -250,7 +251,9 @@ def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[di
         lines += ["## Failed cells", ""]
         lines += [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
         lines.append("")
-    return write_text(out / "report.md", "\n".join(lines))
+    path = write_text(out / "report.md", "\n".join(lines))
+    write_html(path)
+    return path
 
 
 def copy_report(out: Path, dest: Path) -> Path:
@@ -258,7 +261,7 @@ def copy_report(out: Path, dest: Path) -> Path:
     (without the run directories' checkpoints), e.g. to commit under ``results/``."""
     report = (out / "report.md").read_text()
     linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    names = ["report.md", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "marl_eval.json",
+    names = ["report.md", "report.html", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "marl_eval.json",
              "cells.csv"]
     for name in names + linked + [p.with_suffix(".svg").as_posix() for p in map(Path, linked)]:
         source = out / name

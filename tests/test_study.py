@@ -56,6 +56,8 @@ def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
     assert len(images) >= 5
     for image in images:
         assert (out / image).is_file(), image
+    page = (out / "report.html").read_text()  # self-contained: every image inlined
+    assert page.count("<img") == len(images) and page.count("data:image/png;base64,") == len(images)
     assert "Loc-FACMAC against the baselines" in report
     compared = list(csv.DictReader((out / "comparisons.csv").open()))
     assert [(c["variant"], c["baseline"]) for c in compared] == [("locfacmac[top0]", "qmix")]
