@@ -31,6 +31,28 @@ from locfacmac.train_config import resolve_train_config
 from locfacmac.training import Run, build_run
 
 MODES = ("batched", "sequential")
+PAIR_POLICIES = ("greedy", "uniform")
+
+# Settings that differ per environment, applied beneath the caller's own (as PAPER_DEFAULTS
+# does for training).  multi_cartpole: a push reaches a neighbour's return only through the
+# spring.  By simulation (uniformly random play from replay states, gamma 0.99) it moves a
+# neighbour's value by a Var over a_j of 0.04-0.07, a cart two away by 0.0016-0.003; under the
+# old settings the critics' a_j spread was the same with the springs removed (spring_k 0) as
+# with them, so it was all estimation noise.  Valuing uniform play on uniform data (a_j
+# varied in every state), without the last action in the inputs, with five times the
+# critic updates and a faster target, puts the weakest neighbour pair 3.8-4.9 times above
+# the strongest other pair (4 carts, 60000 steps, seeds 0-2).
+ENV_DEFAULTS: dict[str, dict[str, Any]] = {
+    "multi_cartpole": {
+        "pair_policy": "uniform",
+        "epsilon_finish": 1.0,
+        "pair_last_action": False,
+        "pair_updates": 5,
+        "pair_lr": 0.001,
+        "pair_target_rate": 0.05,
+        "xi_checkpoints": 4,
+    },
+}
 
 
 @dataclass(frozen=True)
@@ -45,12 +67,23 @@ class DiscoverConfig:
     symmetrise: str = "max"
     batch_size: int = 32
     lr: float = 0.0005
-    gamma: float = 0.99  # the learners' discount; on multi-cart-pole 0.9 gave xi a clearer line (notes)
+    # the learners' and pair critics' discount.  0.99 rather than 0.9 on multi-cart-pole: a push
+    # moves a neighbour's return over tens of steps, so a long horizon raises the neighbours'
+    # xi relative to the own-action spread (by simulation, neighbour / own: 1/5-1/9 at 0.99,
+    # 1/30-1/70 at 0.9)
+    gamma: float = 0.99
     hidden: int = 64
     epsilon_anneal_steps: int | None = None  # None: half of ``steps``
+    epsilon_finish: float | None = None  # None: the learners' 0.05; 1.0 keeps every action uniform
     buffer_episodes: int = 2000
     updates_per_iteration: int = 4  # learner and pair-critic updates per collected batch of episodes
-    xi_batches: int = 8  # replay batches averaged into xi at the end
+    pair_updates: int = 1  # pair-critic updates (each on a fresh replay batch) per learner update
+    pair_lr: float | None = None  # None: lr
+    pair_target_rate: float | None = None  # the pair critics' soft target update; None: the learners' 0.01
+    pair_policy: str = "greedy"  # next actions in the pair target: "greedy" (the learners') or "uniform"
+    pair_last_action: bool = True  # the pair critics also see each agent's last action (False: observations)
+    xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
+    xi_checkpoints: int = 1  # xi is averaged over this many points evenly spread over the second half
     threads: int = 1
 
     def validate(self) -> None:
@@ -61,13 +94,30 @@ class DiscoverConfig:
             "hidden",
             "buffer_episodes",
             "xi_batches",
+            "xi_checkpoints",
             "threads",
             "updates_per_iteration",
+            "pair_updates",
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
+        if self.pair_lr is not None:
+            positive_float("discover", "pair_lr", self.pair_lr)
+        if self.pair_target_rate is not None and (not is_real(self.pair_target_rate)
+                                                  or not 0 < self.pair_target_rate <= 1):  # fmt: skip
+            raise InvalidInput(f"discover: pair_target_rate must be in (0, 1], got {self.pair_target_rate!r}")
         if not is_real(self.gamma) or not 0 <= self.gamma <= 1:
             raise InvalidInput(f"discover: gamma must be a number in [0, 1], got {self.gamma!r}")
+        if self.pair_policy not in PAIR_POLICIES:
+            raise InvalidInput(
+                f"discover: pair_policy must be one of {', '.join(PAIR_POLICIES)}, got {self.pair_policy!r}"
+            )
+        if self.epsilon_finish is not None and (
+            not is_real(self.epsilon_finish) or not 0 <= self.epsilon_finish <= 1
+        ):
+            raise InvalidInput(
+                f"discover: epsilon_finish must be a number in [0, 1], got {self.epsilon_finish!r}"
+            )
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.epsilon_anneal_steps is not None:
@@ -75,7 +125,10 @@ class DiscoverConfig:
 
 
 def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
-    return config_from_overrides(DiscoverConfig, overrides, "discover")
+    """The config of ``overrides`` over the env's :data:`ENV_DEFAULTS` over the dataclass defaults."""
+    env = overrides.get("env", DiscoverConfig.env)
+    defaults = ENV_DEFAULTS.get(env, {}) if isinstance(env, str) else {}
+    return config_from_overrides(DiscoverConfig, {**defaults, **overrides}, "discover")
 
 
 def learner_run(config: DiscoverConfig, seed: int) -> Run:
@@ -85,22 +138,34 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
         "batch_size": config.batch_size, "critic_lr": config.lr, "buffer_episodes": config.buffer_episodes,
         "epsilon_anneal_steps": config.epsilon_anneal_steps or max(config.steps // 2, 1),
         "threads": config.threads, "test_episodes": 1, "gamma": config.gamma,
+        **({} if config.epsilon_finish is None else {"epsilon_finish": config.epsilon_finish}),
     })  # fmt: skip
     return build_run(train_config)
 
 
+def pair_inputs(batch: EpisodeBatch, inputs: Tensor, last_action: bool) -> Tensor:
+    """The pair critics' per-agent inputs ``[B, T+1, N, in]``: the learners' ``inputs`` or the bare observations."""
+    return inputs if last_action else batch.obs
+
+
 @torch.no_grad()
-def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Steps, inputs: Tensor) -> Tensor:
+def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Steps, inputs: Tensor,
+                 policy: str = "greedy", last_action: bool = True) -> Tensor:  # fmt: skip
     """``y [P, V]``: agent i's local reward plus the discounted target q_i^j at the next
-    step, where both agents take their independent learner's greedy action."""
-    greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
+    step, where i and j take their independent learners' greedy actions (``policy``
+    "greedy") or the mean over all their action pairs ("uniform": the value of uniformly
+    random play, expected SARSA; on uniform data it is on-policy and needs no learner)."""
     after = steps.taken + 1  # the step after each taken one, same episode
-    g = Steps.rows(greedy, after)  # [V, N]
-    q_next = target(Steps.rows(inputs, after))  # [P, V, A, A]
-    A = q_next.shape[-1]
+    q_next = target(Steps.rows(pair_inputs(batch, inputs, last_action), after))  # [P, V, A, A]
     pairs = target.pairs
-    index = g.index_select(1, pairs[:, 0]).t() * A + g.index_select(1, pairs[:, 1]).t()  # [P, V]
-    nxt = q_next.reshape(*q_next.shape[:2], A * A).gather(-1, index[..., None]).squeeze(-1)  # [P, V]
+    if policy == "uniform":
+        nxt = q_next.mean((-2, -1))  # [P, V]
+    else:
+        greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
+        g = Steps.rows(greedy, after)  # [V, N]
+        A = q_next.shape[-1]
+        index = g.index_select(1, pairs[:, 0]).t() * A + g.index_select(1, pairs[:, 1]).t()  # [P, V]
+        nxt = q_next.reshape(*q_next.shape[:2], A * A).gather(-1, index[..., None]).squeeze(-1)  # [P, V]
     rewards = Steps.rows(batch.rewards, steps.taken_flat).index_select(1, pairs[:, 0]).t()  # [P, V]
     keep = 1 - Steps.rows(batch.terminated, steps.taken_flat)[None, :]
     return rewards + run.config.gamma * keep * nxt
@@ -108,16 +173,28 @@ def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Step
 
 def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> Tensor:
     """Collect ``config.steps`` env steps while training the learners and the critics of
-    ``pairs``; returns their mean influence ``[P]`` over ``xi_batches`` replay batches."""
+    ``pairs``; returns their mean influence ``[P]`` over ``xi_batches`` replay batches,
+    averaged over ``xi_checkpoints`` points of the second half of training (the critics'
+    a_j spread jitters from update to update; the average steadies it)."""
     run = learner_run(config, seed)
     c = run.config
-    critics = PairCritics(pairs, run.task.input_dim(False), run.task.n_actions, config.hidden)
+    in_dim = run.task.input_dim(False) if config.pair_last_action else run.env.obs_dim
+    critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden)
     target = copy.deepcopy(critics).requires_grad_(False)
     params = list(critics.parameters())
-    optimiser = make_optimiser(params, "adam", config.lr)
+    optimiser = make_optimiser(params, "adam", config.pair_lr or config.lr)
+    rate = config.pair_target_rate or c.target_update_rate
     actor = AgentActor(run.learner.policy, run.task.n_actions, False)
-    t_env = 0
+    # the learners act only through epsilon-greedy play and greedy pair targets: with neither,
+    # training them would change nothing but the time taken
+    learners_matter = config.pair_policy == "greedy" or min(c.epsilon_start, c.epsilon_finish) < 1
+    t_env, checks, total = 0, 0, 0
+    # measure xi at evenly spaced points of the second half (the last one at the end)
+    marks = [config.steps * (1 - k / (2 * config.xi_checkpoints)) for k in range(config.xi_checkpoints)][::-1]
     while t_env < config.steps:
+        if checks < len(marks) - 1 and t_env >= marks[checks] and len(run.buffer) >= c.batch_size:
+            total = total + mean_influence(run, critics, config.xi_batches, config.pair_last_action)
+            checks += 1
         epsilon = epsilon_at(t_env, c.epsilon_start, c.epsilon_finish, c.epsilon_anneal_steps)
         actor.reset(c.num_envs)
         episodes = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
@@ -130,26 +207,36 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
             continue
         for _ in range(config.updates_per_iteration):
             batch = run.buffer.sample(c.batch_size, run.generator)
-            run.learner.update(batch, run.generator)
-            steps = Steps.of(batch.mask)
-            inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
-            rows = Steps.rows(inputs, steps.taken)  # [V, N, in]
-            actions = Steps.rows(batch.actions, steps.taken_flat)  # [V, N]
-            targets = pair_targets(run, target, batch, steps, inputs)
-            loss = pair_td_loss(critics(rows), critics.pairs, actions, targets)
-            optimiser.zero_grad(set_to_none=True)
-            apply_gradients(loss, "the pair critic loss", optimiser, params, c.grad_norm_clip)
-            soft_update(target, critics, c.target_update_rate)
-    return mean_influence(run, critics, config.xi_batches)
+            if learners_matter:
+                run.learner.update(batch, run.generator)
+            for k in range(config.pair_updates):
+                if k:
+                    batch = run.buffer.sample(c.batch_size, run.generator)
+                steps = Steps.of(batch.mask)
+                inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
+                seen = pair_inputs(batch, inputs, config.pair_last_action)
+                rows = Steps.rows(seen, steps.taken)  # [V, N, in]
+                actions = Steps.rows(batch.actions, steps.taken_flat)  # [V, N]
+                targets = pair_targets(
+                    run, target, batch, steps, inputs, config.pair_policy, config.pair_last_action
+                )
+                loss = pair_td_loss(critics(rows), critics.pairs, actions, targets)
+                optimiser.zero_grad(set_to_none=True)
+                apply_gradients(loss, "the pair critic loss", optimiser, params, c.grad_norm_clip)
+                soft_update(target, critics, rate)
+    total = total + mean_influence(run, critics, config.xi_batches, config.pair_last_action)
+    return total / (checks + 1)
 
 
 @torch.no_grad()
-def mean_influence(run: Run, critics: PairCritics, batches: int) -> Tensor:
+def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bool = True) -> Tensor:
+    """``[P]``: each pair's xi_ij, the mean of its influence over the steps of ``batches`` replay batches."""
     total, count = torch.zeros(critics.pairs.shape[0], dtype=torch.float64), 0
     for _ in range(batches):
         batch = run.buffer.sample(run.config.batch_size, run.generator)
         steps = Steps.of(batch.mask)
-        rows = Steps.rows(agent_inputs(batch.obs, batch.actions, run.task.n_actions, False), steps.taken)
+        inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
+        rows = Steps.rows(pair_inputs(batch, inputs, last_action), steps.taken)
         total += influence(critics(rows)).double().sum(1)
         count += rows.shape[0]
     return total / max(count, 1)

@@ -4,17 +4,22 @@ q_i^j(tau_i, tau_j, a_i, a_j) is agent i's value with agent j's action made expl
 table over (a_i, a_j).  Algorithm 2 trains one pair at a time; here every ordered pair
 (i, j), i != j, is one group of a grouped MLP, so all of them train from the same replay
 batches in one call.  A history tau_i is summarised by agent i's observation and last
-action (the inputs of the agents' recurrent nets at that step).
+action (the inputs of the agents' recurrent nets at that step), or by the observation
+alone (``pair_last_action`` off: j's last action is the very a_j being varied one step
+earlier, so any spurious dependence of the target critic on that input feeds straight
+back into the a_j spread of the target).
 
 Target: agent i's *local* reward plus the discounted target pair critic at the next
 step, where i and j take their independent learners' greedy actions g',
 
     y_ij = r_i + gamma * (1 - term) * q_i^j'(tau_i', tau_j', g_i', g_j'),
 
-an evaluation of the independent learners' greedy policies.  It bootstraps from the
-pair critic itself (which sees j's observation), not from i's own value: an action of j
-often reaches i only after a few steps (a push moves a cart's neighbour through the
-spring one step later), which a one-step target valued by i's own observation misses.
+an evaluation of the independent learners' greedy policies; or, with the "uniform"
+pair policy, the mean of q_i^j' over all (a_i', a_j'), an evaluation of uniformly random
+play.  It bootstraps from the pair critic itself (which sees j's observation), not from
+i's own value: an action of j often reaches i only after a few steps (a push moves a
+cart's neighbour through the spring one step later), which a one-step target valued by
+i's own observation misses.
 
 xi_ij = max_{a_i} Var_{a_j} q_i^j(., a_i, a_j), averaged over the valid steps of replay
 batches (the arithmetic mean over states; no normalisation: thresholds work on log

@@ -1,4 +1,5 @@
-"""Dependency discovery end to end on a small hallway, and its command line's bad input."""
+"""Dependency discovery end to end on a small hallway and on four coupled cart-poles, and its
+command line's bad input."""
 
 import json
 
@@ -26,6 +27,18 @@ def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_find
         assert (tmp_path / name).stat().st_size > 0, name
     assert sorted(load_graph(tmp_path / "graph.graphml", 4).edges) == [(0, 1), (2, 3)]
     assert "f1 1.00" in capsys.readouterr().out
+
+
+def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tmp_path):
+    # multi_cartpole's discovery defaults (ENV_DEFAULTS); 60000 steps because at 30000 one of
+    # seeds 0, 1, 2 put a non-neighbour pair at 0.6 of the weakest neighbour pair and Otsu
+    # took it in; at 60000 each of the three gave exactly the line, the weakest neighbour
+    # pair 3.8-4.9 times the strongest other pair (75-110 s each on 2 busy cores)
+    main(["discover", "--env", "multi_cartpole", "--env-arg", "n_agents=4", "--steps", "60000", "--quiet",
+          "--out", str(tmp_path)])  # fmt: skip
+    summary = json.loads((tmp_path / "discovery.json").read_text())
+    assert summary["edges"] == [[0, 1], [1, 2], [2, 3]], np.load(tmp_path / "xi.npy")
+    assert summary["recovery"]["f1"] == 1.0 and summary["threshold"]["rule"] == "otsu"
 
 
 @pytest.mark.parametrize(
