@@ -390,19 +390,10 @@ def check_positive(flag: str, value: int) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    commands = {"envs": run_envs, "train": run_train, "discover": run_discover, "partition": run_partition,
+                "evaluate": run_evaluate, "study": run_study_command}  # fmt: skip
     try:
-        if args.command == "envs":
-            run_envs(args)
-        elif args.command == "train":
-            run_train(args)
-        elif args.command == "discover":
-            run_discover(args)
-        elif args.command == "partition":
-            run_partition(args)
-        elif args.command == "evaluate":
-            run_evaluate(args)
-        elif args.command == "study":
-            run_study_command(args)
+        commands[args.command](args)
     except (InvalidInput, PartitionError) as error:
         fail(str(error))
     return 0
