@@ -24,10 +24,11 @@ import yaml
 
 from locfacmac.algorithms import ALGORITHMS, algorithm
 from locfacmac.configs import config_from_overrides, positive_int
-from locfacmac.envs import ENVS
+from locfacmac.envs import ENVS, env_config, make_env
 from locfacmac.errors import InvalidInput
-from locfacmac.partition_spec import NAMED_SPECS
-from locfacmac.train_config import TrainConfig
+from locfacmac.partition_spec import NAMED_SPECS, resolve_partition
+from locfacmac.train_config import TrainConfig, resolve_train_config
+from partitioning import Partition
 from studies.presets import PRESETS, preset_names
 
 # Fields a study owns per cell; setting them in ``train`` would break the grid.
@@ -50,6 +51,9 @@ class EnvEntry:
     def validate(self) -> None:
         if self.name not in ENVS:
             raise InvalidInput(f"study: unknown env {self.name!r}; valid envs are {', '.join(ENVS)}")
+        if not isinstance(self.args, dict):
+            raise InvalidInput(f"study env {self.key}: args must be a mapping of env settings")
+        env_config(self.name, **self.args)
         if self.steps is not None:
             positive_int(f"study env {self.key}", "steps", self.steps)
         check_train_overrides(self.train, f"study env {self.key}")
@@ -145,6 +149,19 @@ class StudyConfig:
             raise InvalidInput(f"study: kappas must be integers >= 0, got {list(self.kappas)}")
         positive_int("study", "steps", self.steps)
         check_train_overrides(self.train, "study")
+        # every cell's training settings and fixed partitions, checked now rather than after
+        # discovery has run
+        for entry in self.envs:
+            env = make_env(entry.name, **entry.args)
+            for spec in self.partitions.fixed:
+                value = next(iter(spec.values())) if isinstance(spec, dict) else spec
+                if isinstance(value, list):
+                    Partition(value, env.n_agents)
+                else:
+                    resolve_partition(value, env)
+            for alg in self.algorithms:
+                resolve_train_config({**self.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
+                                      "alg": alg, "steps": entry.steps or self.steps})  # fmt: skip
         free = [a for a in self.algorithms if ALGORITHMS[a].partition is None]
         if free and not (self.partitions.fixed or (self.discovery.enabled and self.partitions.top)):
             raise InvalidInput(f"study: {', '.join(free)} need partitions; set partitions.top with discovery "

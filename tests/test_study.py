@@ -133,6 +133,9 @@ def test_the_ray_backend_gives_the_local_backends_results(finished, tmp_path):
         ({"partitions": {"fixed": ["all"]}}, "fixed reference 'all' is not one of"),
         ({"envs": [{"name": "maze"}]}, "study: unknown env 'maze'"),
         ({"colour": "red"}, "unknown setting 'colour'"),
+        ({"train": {"critic_lr": -1}}, "train: critic_lr must be a positive number, got -1"),
+        ({"envs": ["bcn"], "partitions": {"fixed": ["groups"]}}, "partition 'groups': bcn has no reward groups"),
+        ({"envs": [{"name": "hallway", "args": {"chain_length": 0}}]}, "hallway: chain_length"),
     ],
 )
 def test_bad_study_configs_name_the_problem_with_exit_code_2(tmp_path, capsys, change, message):
