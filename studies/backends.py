@@ -97,14 +97,19 @@ def ray_cell(token: str, study_dir: str, cell_path: str, config: dict[str, Any],
         return result, pack_dir(scratch)
 
 
-def run_ray(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
-            address: str | None = None, on_tick: Any = None) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
-    """Cells as Ray tasks (retried up to twice if a worker or node dies) on a local Ray
-    runtime of ``workers`` CPUs, or on the cluster at ``address``."""
+def require_ray() -> Any:
     try:
         import ray
     except ImportError:
         raise InvalidInput("--backend ray needs Ray: pip install 'locfacmac[distributed]'") from None
+    return ray
+
+
+def run_ray(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
+            address: str | None = None, on_tick: Any = None) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
+    """Cells as Ray tasks (retried up to twice if a worker or node dies) on a local Ray
+    runtime of ``workers`` CPUs, or on the cluster at ``address``."""
+    ray = require_ray()
     token = secrets.token_hex(16)
     marker = study_dir / TOKEN
     marker.write_text(token)

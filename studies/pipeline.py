@@ -27,7 +27,7 @@ from locfacmac.errors import InvalidInput
 from locfacmac.files import write_text
 from locfacmac.progress import progress_bar
 from partitioning import Partition
-from studies.backends import BACKENDS, default_workers, run_local, run_ray
+from studies.backends import BACKENDS, default_workers, require_ray, run_local, run_ray
 from studies.cell_run import is_done, read_result
 from studies.cells import Cell, env_cells
 from studies.study_config import EnvEntry, StudyConfig, study_from_mapping
@@ -133,6 +133,8 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
         raise InvalidInput(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if workers is not None and workers <= 0:
         raise InvalidInput(f"--workers must be positive, got {workers}")
+    if backend == "ray":
+        require_ray()  # before discovery runs, not after
     out = Path(out)
     prepare_study_dir(study, out)
     cells = plan_cells(study, out, show_progress)
