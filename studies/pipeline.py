@@ -28,7 +28,7 @@ from locfacmac.files import write_text
 from locfacmac.progress import progress_bar
 from partitioning import Partition
 from studies.backends import BACKENDS, default_workers, require_ray, run_local, run_ray
-from studies.cell_run import is_done, read_result
+from studies.cell_run import is_done
 from studies.cells import Cell, env_cells
 from studies.study_config import EnvEntry, StudyConfig, study_from_mapping
 
@@ -177,7 +177,7 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
     results = collect_results(out, cells)
     table = write_results(out, cells, results)
     report = write_report(out, study, cells, results, table)
-    done = sum(1 for c in cells if (read_result(out / c.path) or {}).get("status") == "done")
+    done = sum(r["status"] == "done" for r in results)
     return StudySummary(out, len(cells), done, len(cells) - done, skipped, report)
 
 

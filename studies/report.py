@@ -179,8 +179,8 @@ def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows
                   "| partition | blocks |", "|---|---|"]  # fmt: skip
         lines += [f"| {label} | {json.dumps([list(b) for b in blocks])} |" for label, blocks in chosen]
         lines.append("")
-    best_variants = [best_of(table, alg)["variant"] for alg in dict.fromkeys(r["alg"] for r in table)
-                     if best_of(table, alg) is not None]  # fmt: skip
+    bests = (best_of(table, alg) for alg in dict.fromkeys(r["alg"] for r in table))
+    best_variants = [b["variant"] for b in bests if b is not None]
     draw_curves(out, cells, best_variants, figures / f"{env}_curves_algorithms.png", f"{env}: algorithms")
     lines += ["### Learning curves", "", f"![curves per algorithm](figures/{env}_curves_algorithms.png)", ""]
     partitioned = list(dict.fromkeys(r["variant"] for r in table if r["alg"] in ("locfacmac", "lomaq")))
@@ -246,11 +246,9 @@ def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[di
         env_cells = [c for c in cells if c.env == entry.key]
         env_rows = [r for r in rows if r["env"] == entry.key]
         lines += env_section(out, study, entry.key, env_cells, env_rows, [t for t in table if t["env"] == entry.key])
-    failed = [r for r, c in zip(rows, cells) if r["status"] == "failed"]
+    failed = [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
     if failed:
-        lines += ["## Failed cells", ""]
-        lines += [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
-        lines.append("")
+        lines += ["## Failed cells", "", *failed, ""]
     path = write_text(out / "report.md", "\n".join(lines))
     write_html(path)
     return path

@@ -112,8 +112,8 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         seen.setdefault((r["env"], r["variant"]), r)
     table = []
     for (env, variant), first in seen.items():
-        scores = final_scores(rows, env, variant)
         mine = [r for r in rows if r["env"] == env and r["variant"] == variant and r["status"] == "done"]
+        scores = np.array([r["final_return"] for r in mine])
         low, high = stratified_bootstrap([scores], np.mean) if len(scores) else (float("nan"), float("nan"))
         table.append({
             "env": env, "variant": variant, "alg": first["alg"], "partition": first["partition"],
