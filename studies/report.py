@@ -4,7 +4,8 @@ Per env: the xi heatmap and discovered graph (from the discovery step), the chos
 partitions drawn on the graph kappa hops used, learning curves with 95% bootstrap bands
 per algorithm and per partition, the final-return table, Loc-FACMAC's improvement over
 each baseline in percent with the probability of improvement, and the partition
-ablation (final return against number of blocks and against training time).  A short
+ablation (final return against number of blocks and against training time), and the
+paper's claims checked on these runs (``studies.claims``, also ``claims.csv``).  A short
 summary generated from the numbers closes each section.  Curves are written as PNG and
 SVG; the rest as PNG.
 """
@@ -28,8 +29,9 @@ from locfacmac.envs.drawing import colour, new_figure
 from locfacmac.files import atomic_path, write_text
 from studies.cell_run import read_result
 from studies.cells import Cell
+from studies.claims import CLAIM_COLUMNS, claim_lines, paper_claims
 from studies.report_html import write_html
-from studies.results import best_of, comparisons, read_curve
+from studies.results import best_of, comparisons, csv_text, fmt, read_curve
 from studies.stats import bootstrap_mean_band
 from studies.study_config import StudyConfig
 
@@ -120,12 +122,6 @@ def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[P
     return save(fig, path)
 
 
-def fmt(value: float, digits: int = 3) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "–"
-    return f"{value:.{digits}g}"
-
-
 def steps_text(value: float) -> str:
     return "never" if value is None or math.isnan(value) else f"{value:,.0f}"
 
@@ -158,7 +154,7 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
 
 
 def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows: list[dict[str, Any]],
-                table: list[dict[str, Any]]) -> list[str]:  # fmt: skip
+                table: list[dict[str, Any]], claims: list[dict[str, Any]]) -> list[str]:  # fmt: skip
     figures = out / "figures"
     lines = [f"## {env}", ""]
     discovery = out / env / "discovery"
@@ -197,7 +193,9 @@ def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows
         lines += ["### Loc-FACMAC against the baselines", ""] + improvement + [""]
     draw_ablation(table, figures / f"{env}_ablation.png", f"{env}: partition ablation and compute trade-off")
     lines += ["### Partition ablation", "", f"![ablation](figures/{env}_ablation.png)", ""]
-    lines += ["### Summary", "", summary_text(env, table, said), ""]
+    if claims:
+        lines += ["### The paper's claims, on these runs", ""] + claim_lines(claims) + [""]
+    lines += ["### Summary", "", summary_text(env, table, said, claims), ""]
     return lines
 
 
@@ -208,7 +206,7 @@ def graph_of(cell: Cell) -> nx.Graph:
     return resolve_graph(cell.config.graph, make_env(cell.config.env, **cell.config.env_args))
 
 
-def summary_text(env: str, table: list[dict[str, Any]], said: list[str]) -> str:
+def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims: list[dict[str, Any]]) -> str:
     finished = [r for r in table if r["seeds"]]
     if not finished:
         return f"No cell of {env} finished."
@@ -220,15 +218,12 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str]) -> str:
     ours = best_of(table, "locfacmac")
     if ours is not None and said:
         text += f" Loc-FACMAC's best partition ({ours['variant']}) scores {'; '.join(said)}."
-    # FACMAC is Loc-FACMAC with one block, so it is the ablation's 1-block point
-    ladder = sorted((r["n_blocks"], r["final_mean"], r["variant"]) for r in finished
-                    if r["alg"] == "locfacmac" or r["alg"] == "facmac")  # fmt: skip
-    if len({n for n, _, _ in ladder}) > 1:
-        means = [m for _, m, _ in ladder]
-        rising = all(a <= b for a, b in zip(means, means[1:]))
-        points = ", ".join(f"{n} block{'s' if n != 1 else ''} {fmt(m)} ({v})" for n, m, v in ladder)
-        text += (f" More blocks {'never scored lower' if rising else 'did not always score higher'} here: "
-                 f"{points}.")  # fmt: skip
+    held = [c["claim"] for c in claims if c["holds"]]
+    missed = [c["claim"] for c in claims if not c["holds"]]
+    if held:
+        text += f" Of the paper's claims, these hold here: {'; '.join(held)}."
+    if missed:
+        text += f" These do not: {'; '.join(missed)}."
     return text
 
 
@@ -241,11 +236,16 @@ def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[di
              f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
              f"{', '.join(study.algorithms)} on {', '.join(e.key for e in study.envs)}, seeds {list(study.seeds)}, "
              f"kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
-             "Loc-FACMAC against the baselines: `comparisons.csv`; for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
+             "Loc-FACMAC against the baselines: `comparisons.csv`; the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
+    every_claim = []
     for entry in study.envs:
         env_cells = [c for c in cells if c.env == entry.key]
         env_rows = [r for r in rows if r["env"] == entry.key]
-        lines += env_section(out, study, entry.key, env_cells, env_rows, [t for t in table if t["env"] == entry.key])
+        env_table = [t for t in table if t["env"] == entry.key]
+        claims = paper_claims(env_rows, env_table, entry.key)
+        every_claim += claims
+        lines += env_section(out, study, entry.key, env_cells, env_rows, env_table, claims)
+    write_text(out / "claims.csv", csv_text(every_claim, CLAIM_COLUMNS))
     failed = [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
     if failed:
         lines += ["## Failed cells", "", *failed, ""]
@@ -259,8 +259,8 @@ def copy_report(out: Path, dest: Path) -> Path:
     (without the run directories' checkpoints), e.g. to commit under ``results/``."""
     report = (out / "report.md").read_text()
     linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    names = ["report.md", "report.html", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "marl_eval.json",
-             "cells.csv"]
+    names = ["report.md", "report.html", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "claims.csv",
+             "marl_eval.json", "cells.csv"]
     for name in names + linked + [p.with_suffix(".svg").as_posix() for p in map(Path, linked)]:
         source = out / name
         if source.is_file():

@@ -156,6 +156,13 @@ def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: st
     return found
 
 
+def fmt(value: float, digits: int = 3) -> str:
+    """A number for the report's text: ``digits`` significant digits, a dash for none."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    return f"{value:.{digits}g}"
+
+
 def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, columns, lineterminator="\n", extrasaction="ignore")

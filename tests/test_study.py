@@ -64,6 +64,8 @@ def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
     assert 0 <= float(compared[0]["probability_of_improvement"]) <= 1
     for name in ("aggregates.csv", "comparisons.csv", "marl_eval.json", "cells.csv", "study.yaml"):
         assert (out / name).is_file()
+    # neither FACMAC nor LOMAQ ran, and Loc-FACMAC has one block count: no claim can be checked
+    assert (out / "claims.csv").read_text().splitlines() == ["env,claim,holds,evidence"]
 
 
 def test_marl_eval_export_has_the_raw_data_layout(finished):
