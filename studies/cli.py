@@ -165,8 +165,9 @@ def add_study_parser(commands: Any) -> None:
     study.add_argument("--workers", type=int, help="cells run at once (default: the number of CPUs)")
     study.add_argument("--address", help="with --backend ray: the address of a running Ray cluster to join")
     study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="replace a top-level study field, e.g. --set steps=100000 --set seeds=[0,1,2] "
-                       "(VALUE is JSON; repeatable)")  # fmt: skip
+                       help="replace a study field, e.g. --set steps=100000 --set seeds=[0,1,2], or one field "
+                       "of a section, e.g. --set partitions.top=1 --set train.num_envs=16 (VALUE is JSON; "
+                       "repeatable)")  # fmt: skip
     study.add_argument("--copy-report", metavar="DIR",
                        help="also copy report.md, the figures it shows and the tables to DIR (no checkpoints)")
     study.add_argument("--quiet", action="store_true", help="no progress bar")

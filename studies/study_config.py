@@ -33,6 +33,7 @@ from studies.presets import PRESETS, preset_names
 
 # Fields a study owns per cell; setting them in ``train`` would break the grid.
 CELL_FIELDS = ("env", "env_args", "alg", "partition", "graph", "kappa", "seed", "steps")
+SECTIONS = ("discovery", "partitions", "evaluation", "train")  # the mappings ``--set SECTION.FIELD`` reaches into
 GRAPHS = ("discovered", "true")
 
 
@@ -221,8 +222,9 @@ def study_from_mapping(data: dict[str, Any], owner: str = "study") -> StudyConfi
 
 def load_study(preset: str | None = None, path: str | None = None,
                overrides: dict[str, Any] | None = None) -> StudyConfig:  # fmt: skip
-    """The study of a preset name or a YAML file (exactly one of them), with top-level
-    fields replaced by ``overrides`` (``locfac study --set steps=100000``)."""
+    """The study of a preset name or a YAML file (exactly one of them), with fields replaced
+    by ``overrides``: a top-level field (``locfac study --set steps=100000``) or, dotted,
+    one field of a section (``--set partitions.top=1``, ``--set train.num_envs=16``)."""
     if (preset is None) == (path is None):
         raise InvalidInput("locfac study: give exactly one of --preset and --config")
     if preset is not None:
@@ -238,5 +240,22 @@ def load_study(preset: str | None = None, path: str | None = None,
         except yaml.YAMLError as error:
             raise InvalidInput(f"--config {path}: not valid YAML ({str(error).splitlines()[0]})") from None
     if overrides and isinstance(data, dict):
-        data = {**data, **overrides}
+        data = with_overrides(data, overrides)
     return study_from_mapping(data, owner)
+
+
+def with_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with each ``overrides`` key replaced; ``section.field`` sets one field of a section."""
+    data = dict(data)
+    for key, value in overrides.items():
+        section, dot, name = key.partition(".")
+        if not dot:
+            data[key] = value
+            continue
+        if section not in SECTIONS or not name or "." in name:
+            raise InvalidInput(f"--set {key}: a dotted setting is SECTION.FIELD with SECTION one of {', '.join(SECTIONS)}")
+        current = data.get(section, {})
+        if not isinstance(current, dict):
+            raise InvalidInput(f"--set {key}: {section} must be a mapping")
+        data[section] = {**current, name: value}
+    return data

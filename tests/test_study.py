@@ -176,6 +176,22 @@ def test_every_preset_loads_and_expands(tmp_path):
             assert cells and len({c.path for c in cells}) == len(cells)
 
 
+def test_dotted_settings_replace_one_field_of_a_section(capsys, tmp_path):
+    from studies.study_config import load_study
+
+    study = load_study(preset="hallway", overrides={"partitions.top": 1, "partitions.graph": "true",
+                                                    "train.num_envs": 16, "steps": 1000})  # fmt: skip
+    assert (study.partitions.top, study.partitions.fixed, study.partitions.graph) == (1, ("groups",), "true")
+    assert study.train == {"threads": 1, "num_envs": 16} and study.steps == 1000
+    for setting, message in (("partitions.nope=1", "partitions: unknown setting 'nope'"),
+                             ("colours.top=1", "a dotted setting is SECTION.FIELD with SECTION one of")):  # fmt: skip
+        with pytest.raises(SystemExit) as exit_info:
+            main(["study", "--preset", "hallway", "--out", str(tmp_path / "out"), "--set", setting])
+        assert exit_info.value.code == 2
+        assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_ray_task_on_a_node_without_the_study_folder_sends_its_files_back(finished, tmp_path):
     from studies.backends import ray_cell
     from studies.cell_run import unpack_dir
