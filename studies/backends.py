@@ -17,6 +17,7 @@ import multiprocessing
 import os
 import secrets
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -41,6 +42,15 @@ def cell_args(study_dir: Path, cell: Cell, episodes: int, eval_seed: int) -> tup
     return str(study_dir / cell.path), cell.config.to_dict(), episodes, eval_seed
 
 
+def exit_with_parent() -> None:
+    """Pool initializer: end this worker when the study process is gone.  A study killed
+    on its own (``kill PID``, the OOM killer) would otherwise leave its workers training,
+    and a re-run would then write the same cells from two processes."""
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True).start()
+
+
 def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
               on_tick: Any = None, work: Callable[..., dict[str, Any]] = run_cell,
               ) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
@@ -54,7 +64,7 @@ def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: 
     context = multiprocessing.get_context("spawn")
     queue, breaks = list(cells), {c.path: 0 for c in cells}
     while queue:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=exit_with_parent) as pool:
             pending = {pool.submit(work, *cell_args(study_dir, c, episodes, eval_seed)): c for c in queue}
             queue = []
             try:

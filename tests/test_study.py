@@ -108,6 +108,32 @@ def test_a_study_killed_after_its_first_cell_resumes_and_ends_as_an_uninterrupte
     assert rows_without_timing(out / "results.csv") == rows_without_timing(finished[0] / "results.csv")
 
 
+def test_killing_the_study_process_alone_ends_its_workers(tmp_path):
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump({**TINY, "steps": 100_000, "discovery": {"enabled": False},
+                                      "partitions": {"top": 0, "fixed": ["groups"]}}))  # fmt: skip
+    process = subprocess.Popen([sys.executable, "-m", "studies.cli", "study", "--config", str(config), "--out",
+                                str(tmp_path / "out"), "--workers", "2", "--quiet"], start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(tmp_path.rglob("metrics.csv"))) < 2:
+        time.sleep(0.2)
+    assert len(list(tmp_path.rglob("metrics.csv"))) == 2, "the cells did not start in time"
+    process.kill()  # the study process only, not its process group
+    process.wait()
+    deadline = time.monotonic() + 30
+    alive = True
+    while alive and time.monotonic() < deadline:
+        try:
+            os.killpg(process.pid, 0)  # anything left of the group: workers, the resource tracker
+            time.sleep(0.2)
+        except ProcessLookupError:
+            alive = False
+    if alive:
+        os.killpg(process.pid, signal.SIGKILL)
+    assert not alive, "workers outlived the study process"
+
+
 def test_a_failing_cell_is_recorded_and_the_others_finish(tmp_path):
     study = dict(TINY, train={**TINY["train"], "actor_lr": 1e30})  # the actor-critic cell diverges
     summary = run_study(study_from_mapping(study), tmp_path, workers=2, show_progress=False)
