@@ -203,10 +203,12 @@ def test_every_preset_loads_and_expands(tmp_path):
 
 
 def test_dotted_settings_replace_one_field_of_a_section(capsys, tmp_path):
+    from studies.cli import parse_pairs
     from studies.study_config import load_study
 
-    study = load_study(preset="hallway", overrides={"partitions.top": 1, "partitions.graph": "true",
-                                                    "train.num_envs": 16, "steps": 1000})  # fmt: skip
+    # graph=true is JSON true: a text field takes it as the word typed
+    settings = parse_pairs(["partitions.top=1", "partitions.graph=true", "train.num_envs=16", "steps=1000"], "--set")
+    study = load_study(preset="hallway", overrides=settings)
     assert (study.partitions.top, study.partitions.fixed, study.partitions.graph) == (1, ("groups",), "true")
     assert study.train == {"threads": 1, "num_envs": 16} and study.steps == 1000
     for setting, message in (("partitions.nope=1", "partitions: unknown setting 'nope'"),
