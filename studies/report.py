@@ -147,9 +147,14 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
              "|---|---:|---:|---:|"]  # fmt: skip
     said = []
     for c in found:
-        lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {fmt(c['improvement_percent'])}% | "
-                     f"{fmt(c['probability_of_improvement'], 2)} |")  # fmt: skip
-        said.append(f"{fmt(c['improvement_percent'])}% over {c['baseline']}")
+        # a baseline that scored 0 has no percentage to improve on: give the two means instead
+        if math.isnan(c["improvement_percent"]):
+            gain, phrase = "– (baseline 0)", f"{fmt(c['mean'])} against {fmt(c['baseline_mean'])} for {c['baseline']}"
+        else:
+            gain = f"{fmt(c['improvement_percent'])}%"
+            phrase = f"{fmt(c['improvement_percent'])}% over {c['baseline']}"
+        lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {fmt(c['probability_of_improvement'], 2)} |")
+        said.append(phrase)
     return lines, said
 
 
