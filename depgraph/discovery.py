@@ -11,6 +11,7 @@ number of updates per pair); it is kept for comparison.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,7 +22,7 @@ from torch import Tensor
 
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
 from locfacmac.acting import AgentActor, epsilon_at
-from locfacmac.buffer import EpisodeBatch, collect_episodes
+from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
 from locfacmac.envs import make_env
 from locfacmac.errors import InvalidInput
@@ -31,6 +32,11 @@ from locfacmac.train_config import resolve_train_config
 from locfacmac.training import Run, build_run
 
 MODES = ("batched", "sequential")
+# "row" puts every agent's influences on one scale: xi_ij / max_k xi_ik, the share of the
+# strongest influence on agent i that j has.  Raw xi compares agents whose values move on
+# very different scales (a hallway group that scores 20 times less often has its whole
+# row 100 times smaller), so a global threshold or ranking sees only the loud rows.
+NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
 
 # Settings that differ per environment, applied beneath the caller's own (as PAPER_DEFAULTS
@@ -51,6 +57,20 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
         "pair_lr": 0.001,
         "pair_target_rate": 0.05,
         "xi_checkpoints": 4,
+    },
+    # hallway: a group scores only when all its members reach the goal on the same step.  Under
+    # uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a 2-agent
+    # group about 110 times), and learners that walk straight to the goal never make it
+    # score, so the 3-agent groups' rows of xi stayed exactly 0.  Uniform play on 64 copies
+    # at once collects ten times the data per update; the replay keeps the rewarding
+    # episodes; rows are scaled to one another (12 agents: ROC AUC 0.37 -> see BENCHMARKS.md).
+    "hallway": {
+        "pair_policy": "uniform",
+        "epsilon_finish": 1.0,
+        "num_envs": 64,
+        "steps": 400_000,
+        "reward_reserve": 0.5,
+        "normalise": "row",
     },
 }
 
@@ -84,6 +104,10 @@ class DiscoverConfig:
     pair_last_action: bool = True  # the pair critics also see each agent's last action (False: observations)
     xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
     xi_checkpoints: int = 1  # xi is averaged over this many points evenly spread over the second half
+    # share of the replay kept for episodes in which some agent was rewarded (0: a plain ring);
+    # where rewards are rare, the few episodes that show them must outlive their turn
+    reward_reserve: float = 0.0
+    normalise: str = "none"  # "row": each row of xi divided by its largest entry (see NORMALISE)
     threads: int = 1
 
     def validate(self) -> None:
@@ -118,6 +142,10 @@ class DiscoverConfig:
             raise InvalidInput(
                 f"discover: epsilon_finish must be a number in [0, 1], got {self.epsilon_finish!r}"
             )
+        if not is_real(self.reward_reserve) or not 0 <= self.reward_reserve < 1:
+            raise InvalidInput(f"discover: reward_reserve must be a share in [0, 1), got {self.reward_reserve!r}")
+        if self.normalise not in NORMALISE:
+            raise InvalidInput(f"discover: normalise must be one of {', '.join(NORMALISE)}, got {self.normalise!r}")
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.epsilon_anneal_steps is not None:
@@ -140,7 +168,13 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
         "threads": config.threads, "test_episodes": 1, "gamma": config.gamma,
         **({} if config.epsilon_finish is None else {"epsilon_finish": config.epsilon_finish}),
     })  # fmt: skip
-    return build_run(train_config)
+    run = build_run(train_config)
+    if config.reward_reserve:
+        env = run.env
+        buffer = EpisodeBuffer(config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim,
+                               reserve=int(config.reward_reserve * config.buffer_episodes))  # fmt: skip
+        run = dataclasses.replace(run, buffer=buffer)
+    return run
 
 
 def pair_inputs(batch: EpisodeBatch, inputs: Tensor, last_action: bool) -> Tensor:
@@ -244,9 +278,18 @@ def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bo
 
 @dataclass(frozen=True)
 class Discovery:
-    xi: np.ndarray  # [N, N], zero diagonal
+    xi: np.ndarray  # [N, N], zero diagonal, normalised as the config says
     wall_s: float
     env_steps: int
+    raw: np.ndarray  # xi before normalisation
+
+
+def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
+    """``xi`` under the :data:`NORMALISE` rule ``rule`` (a row of zeros stays zeros)."""
+    if rule == "none":
+        return xi
+    top = xi.max(axis=1, keepdims=True)
+    return np.divide(xi, top, out=np.zeros_like(xi), where=top > 0)
 
 
 def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
@@ -266,4 +309,4 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
             )
     xi = np.zeros((n, n))
     xi[pairs[:, 0].numpy(), pairs[:, 1].numpy()] = values.numpy()
-    return Discovery(xi, time.perf_counter() - start, total)
+    return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, total, xi)

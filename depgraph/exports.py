@@ -37,16 +37,20 @@ def labelled_csv(matrix: np.ndarray) -> str:
     return out.getvalue()
 
 
+def write_npy(path: Path, array: np.ndarray) -> Path:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as handle:
+            np.save(handle, array)
+    return path
+
+
 def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str, Path]:
     """Every export of ``xi`` and ``graph`` into ``out``; returns name -> path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n = xi.shape[0]
     paths = {}
-    with atomic_path(out / "xi.npy") as tmp:
-        with open(tmp, "wb") as handle:
-            np.save(handle, xi)
-    paths["xi.npy"] = out / "xi.npy"
+    paths["xi.npy"] = write_npy(out / "xi.npy", xi)
     paths["xi.csv"] = write_text(out / "xi.csv", labelled_csv(xi))
     adjacency = nx.to_numpy_array(graph, nodelist=range(n), weight="weight")
     paths["adjacency.csv"] = write_text(out / "adjacency.csv", labelled_csv(adjacency))

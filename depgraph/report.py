@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.patches import Rectangle
 
 from depgraph.discovery import DiscoverConfig, Discovery
-from depgraph.exports import write_exports
+from depgraph.exports import write_exports, write_npy
 from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
 from locfacmac.envs.drawing import new_figure
 from locfacmac.envs.tour import draw_graph
@@ -58,8 +58,12 @@ def write_discovery(out: str | Path, config: DiscoverConfig, found: Discovery, t
     sym = symmetrise(found.xi, config.symmetrise)
     graph, used = threshold_graph(sym, threshold)
     write_exports(out, found.xi, graph)
+    scaled = ""
+    if config.normalise != "none":
+        write_npy(out / "xi_raw.npy", found.raw)
+        scaled = f", {config.normalise}-normalised"
     draw_heatmap(
-        found.xi, truth, out / "xi_heatmap.png", f"{config.env}: xi ({config.mode}, {found.env_steps} steps)"
+        found.xi, truth, out / "xi_heatmap.png", f"{config.env}: xi ({config.mode}, {found.env_steps} steps{scaled})"
     )
     draw_graph(
         graph, out / "graph.png", f"{config.env}: discovered graph ({graph.number_of_edges()} edges)", groups

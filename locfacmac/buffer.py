@@ -79,13 +79,23 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
 
 
 class EpisodeBuffer:
-    """A ring of ``capacity`` episodes in preallocated tensors; uniform sampling."""
+    """A ring of ``capacity`` episodes in preallocated tensors; uniform sampling.
+
+    With ``reserve`` > 0, up to that many episodes in which some agent got a nonzero
+    reward are kept past their turn: a new episode replaces the oldest of the others (the
+    oldest rewarding ones once more than ``reserve`` of them are held).  Dependency
+    discovery uses it where rewards are rare, so the few rewarding episodes stay to be
+    learned from."""
 
     def __init__(
-        self, capacity: int, episode_limit: int, n_agents: int, obs_dim: int, state_dim: int
+        self, capacity: int, episode_limit: int, n_agents: int, obs_dim: int, state_dim: int, reserve: int = 0
     ) -> None:
         C, T, N = capacity, episode_limit, n_agents
         self.capacity = capacity
+        self.reserve = reserve
+        self.age = torch.zeros(C, dtype=torch.long)  # insertion order of each slot's episode (reserve only)
+        self.rewarding = torch.zeros(C, dtype=torch.bool)
+        self.inserted = 0
         # empty, not zeros: every insert writes whole padded episodes and only written
         # slots are ever read, so memory is touched only as the buffer fills
         self.storage = EpisodeBatch(
@@ -103,11 +113,30 @@ class EpisodeBuffer:
         return self.count
 
     def insert(self, episodes: EpisodeBatch) -> None:
-        slots = (self.cursor + torch.arange(episodes.size)) % self.capacity
+        k = episodes.size
+        slots = (self.cursor + torch.arange(k)) % self.capacity if not self.reserve else self._replaced(k)
         for f in fields(EpisodeBatch):
             getattr(self.storage, f.name)[slots] = getattr(episodes, f.name)
-        self.cursor = int((self.cursor + episodes.size) % self.capacity)
-        self.count = min(self.capacity, self.count + episodes.size)
+        if self.reserve:
+            self.age[slots] = self.inserted + torch.arange(k)
+            self.rewarding[slots] = episodes.rewards.flatten(1).ne(0).any(1)
+        self.inserted += k
+        self.cursor = int((self.cursor + k) % self.capacity)
+        self.count = min(self.capacity, self.count + k)
+
+    def _replaced(self, k: int) -> Tensor:
+        """The slots ``k`` new episodes go to: free ones first, then the oldest unprotected."""
+        if self.count + k <= self.capacity:
+            return torch.arange(self.count, self.count + k)
+        held = torch.arange(self.capacity) < self.count
+        protected = self.rewarding & held
+        extra = int(protected.sum()) - self.reserve
+        if extra > 0:  # too many rewarding episodes: the oldest of them lose their place
+            kept = protected.nonzero().squeeze(1)
+            protected[kept[torch.argsort(self.age[kept])[:extra]]] = False
+        order = self.age + protected.long() * (self.inserted + 1)  # unprotected first, oldest first
+        order[~held] = -1  # free slots before anything held
+        return torch.argsort(order)[:k]
 
     def sample(self, batch_size: int, generator: torch.Generator) -> EpisodeBatch:
         """``batch_size`` distinct episodes (all of them if fewer are held), trimmed."""
@@ -138,7 +167,10 @@ class EpisodeBuffer:
             "state": flat_rows(s.state[:n], observed),
             **{name: flat_rows(getattr(s, name)[:n], acted) for name in ("actions", "rewards", "terminated")},
         }
-        return {"lengths": lengths, "data": data, "cursor": self.cursor, "count": n}
+        saved = {"lengths": lengths, "data": data, "cursor": self.cursor, "count": n}
+        if self.reserve:
+            saved.update(age=self.age.clone(), rewarding=self.rewarding.clone(), inserted=self.inserted)
+        return saved
 
     def load_state_dict(self, saved: dict) -> None:
         n, s = saved["count"], self.storage
@@ -152,6 +184,8 @@ class EpisodeBuffer:
             target.view(-1, *target.shape[2:]).index_copy_(0, rows, value)
         s.mask[:n] = (torch.arange(s.mask.shape[1])[None, :] < lengths[:, None]).float()
         self.cursor, self.count = saved["cursor"], n
+        if "age" in saved:
+            self.age, self.rewarding, self.inserted = saved["age"].clone(), saved["rewarding"].clone(), saved["inserted"]
 
     def _rows(self, lengths: Tensor) -> tuple[Tensor, Tensor]:
         """Flat rows of the held slots' observations (t <= length) and steps (t < length)."""

@@ -103,10 +103,9 @@ def build_parser() -> Parser:
         "Writes xi, the thresholded graph in several formats, a heatmap and discovery.json into --out.",
     )  # fmt: skip
     add_env_options(discover)
-    discover.add_argument("--steps", type=int, default=40_000, help="env steps of training (default 40000)")
-    discover.add_argument(
-        "--num-envs", type=int, default=8, help="episodes collected side by side (default 8)"
-    )
+    discover.add_argument("--steps", type=int,
+                          help="env steps of training (default 40000; hallway 400000, see depgraph.discovery)")
+    discover.add_argument("--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)")
     discover.add_argument("--mode", default="batched", choices=["batched", "sequential"],
                           help="all pair critics in one network (default) or one pair at a time, as Algorithm 2")  # fmt: skip
     discover.add_argument("--threshold", default="otsu",
@@ -245,9 +244,10 @@ def run_discover(args: argparse.Namespace) -> None:
     from depgraph.report import write_discovery
     from locfacmac.envs import make_env
 
-    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), "steps": args.steps,
-                 "seed": args.seed, "num_envs": args.num_envs, "mode": args.mode, "threshold": args.threshold,
-                 "symmetrise": args.symmetrise, **parse_pairs(args.set, "--set")}  # fmt: skip
+    given = {k: v for k, v in (("steps", args.steps), ("num_envs", args.num_envs)) if v is not None}
+    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), **given, "seed": args.seed,
+                 "mode": args.mode, "threshold": args.threshold, "symmetrise": args.symmetrise,
+                 **parse_pairs(args.set, "--set")}  # fmt: skip
     config = discover_config(overrides)
     Threshold.parse(config.threshold)
     if config.symmetrise not in SYMMETRISE_RULES:

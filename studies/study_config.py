@@ -65,14 +65,15 @@ class EnvEntry:
 @dataclass(frozen=True)
 class DiscoverySettings:
     enabled: bool = True
-    steps: int = 40_000
-    num_envs: int = 8
+    steps: int | None = None  # None: `locfac discover`'s default for the env
+    num_envs: int | None = None
     seed: int = 0
     set: dict[str, Any] = field(default_factory=dict)  # any other DiscoverConfig field
 
     def validate(self) -> None:
-        positive_int("study discovery", "steps", self.steps)
-        positive_int("study discovery", "num_envs", self.num_envs)
+        for key in ("steps", "num_envs"):
+            if getattr(self, key) is not None:
+                positive_int("study discovery", key, getattr(self, key))
         if not isinstance(self.enabled, bool):
             raise InvalidInput(f"study discovery: enabled must be true or false, got {self.enabled!r}")
 

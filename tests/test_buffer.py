@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from locfacmac.buffer import EpisodeBuffer, collect_episodes
+from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.envs import make_env
 
 
@@ -74,3 +74,42 @@ def test_collection_needs_disabled_autoreset():
     env = make_env("bcn", num_envs=2)
     with pytest.raises(ValueError, match="autoreset_mode='disabled'"):
         collect_episodes(env, lambda o, s, t: env.random_actions())
+
+
+def marked_episodes(marks, rewarded):
+    """One-step episodes whose only observation value is ``marks``; reward 1 where ``rewarded``."""
+    k = len(marks)
+    rewards = torch.zeros(k, 1, 1)
+    rewards[torch.tensor(rewarded, dtype=torch.bool)] = 1.0
+    return EpisodeBatch(obs=torch.tensor(marks, dtype=torch.float32).view(k, 1, 1, 1).expand(k, 2, 1, 1).clone(),
+                        state=torch.zeros(k, 2, 1), actions=torch.zeros(k, 1, 1, dtype=torch.long), rewards=rewards,
+                        terminated=torch.ones(k, 1), mask=torch.ones(k, 1))  # fmt: skip
+
+
+def held_marks(buffer):
+    return sorted(int(v) for v in buffer.storage.obs[: len(buffer), 0, 0, 0])
+
+
+def test_a_reserve_keeps_rewarding_episodes_past_their_turn_and_no_more_of_them_than_it_holds():
+    buffer = EpisodeBuffer(capacity=4, episode_limit=1, n_agents=1, obs_dim=1, state_dim=1, reserve=2)
+    buffer.insert(marked_episodes([0, 1, 2, 3], [True, False, False, False]))
+    buffer.insert(marked_episodes([4, 5], [False, False]))
+    assert held_marks(buffer) == [0, 3, 4, 5]  # the oldest unrewarded ones (1, 2) went, 0 stayed
+    buffer.insert(marked_episodes([6, 7], [True, True]))
+    assert held_marks(buffer) == [0, 5, 6, 7]  # 3 and 4 went
+    buffer.insert(marked_episodes([8], [True]))
+    # three rewarding episodes held, the reserve is two: the oldest of them (0) loses its place
+    assert held_marks(buffer) == [5, 6, 7, 8]
+    saved = buffer.state_dict()
+    again = EpisodeBuffer(capacity=4, episode_limit=1, n_agents=1, obs_dim=1, state_dim=1, reserve=2)
+    again.load_state_dict(saved)
+    buffer.insert(marked_episodes([9], [False]))
+    again.insert(marked_episodes([9], [False]))
+    assert held_marks(again) == held_marks(buffer) == [6, 7, 8, 9]
+
+
+def test_without_a_reserve_the_oldest_episode_goes_whatever_it_earned():
+    buffer = EpisodeBuffer(capacity=2, episode_limit=1, n_agents=1, obs_dim=1, state_dim=1)
+    buffer.insert(marked_episodes([0, 1], [True, False]))
+    buffer.insert(marked_episodes([2], [False]))
+    assert held_marks(buffer) == [1, 2]

@@ -80,6 +80,23 @@ def test_bad_xi(matrix, message):
     assert message in str(error.value)
 
 
+def test_row_normalisation_puts_loud_and_quiet_rows_on_one_scale():
+    from depgraph.discovery import normalised
+
+    # two groups {0, 1} and {2, 3}; the second's values are 1000 times smaller, as on the
+    # hallway where a 3-agent group scores far less often, and one row is all zero
+    xi = np.array([[0, 2e-3, 4e-4, 4e-4], [2e-3, 0, 4e-4, 4e-4], [1e-7, 1e-7, 0, 2e-6], [0, 0, 0, 0]])
+    truth = nx.Graph([(0, 1), (2, 3)])
+    raw = symmetrise(xi)
+    scaled = normalised(xi, "row")
+    assert np.allclose(scaled.max(1), [1, 1, 1, 0]) and np.allclose(scaled[2], [0.05, 0.05, 0, 1])
+    assert normalised(xi, "none") is xi
+    assert recovery(raw, threshold_graph(raw, Threshold.parse("otsu"))[0], truth)["roc_auc"] < 1
+    sym = symmetrise(scaled)
+    assert edges(threshold_graph(sym, Threshold.parse("otsu"))[0]) == [(0, 1), (2, 3)]
+    assert recovery(sym, threshold_graph(sym, Threshold.parse("otsu"))[0], truth)["roc_auc"] == 1.0
+
+
 def test_recovery_scores_against_the_truth():
     sym = symmetrise(planted_xi())
     truth = nx.path_graph(6)

@@ -27,6 +27,22 @@ def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_find
         assert (tmp_path / name).stat().st_size > 0, name
     assert sorted(load_graph(tmp_path / "graph.graphml", 4).edges) == [(0, 1), (2, 3)]
     assert "f1 1.00" in capsys.readouterr().out
+    # the hallway's discovery defaults: uniform play, a reward reserve, rows scaled to one another
+    settings = summary["settings"]
+    assert (settings["pair_policy"], settings["reward_reserve"], settings["normalise"]) == ("uniform", 0.5, "row")
+    assert (settings["steps"], settings["num_envs"]) == (8000, 4)  # given on the command line, so kept
+    raw = np.load(tmp_path / "xi_raw.npy")
+    assert np.allclose(xi, raw / raw.max(1, keepdims=True))
+
+
+def test_discovery_defaults_come_from_the_env_beneath_what_the_caller_gives():
+    from depgraph.discovery import discover_config
+
+    hallway = discover_config({"env": "hallway"})
+    assert (hallway.steps, hallway.num_envs, hallway.normalise, hallway.reward_reserve) == (400_000, 64, "row", 0.5)
+    bcn = discover_config({"env": "bcn", "steps": 1000})
+    assert (bcn.steps, bcn.num_envs, bcn.normalise, bcn.reward_reserve, bcn.pair_policy) == (1000, 8, "none", 0.0,
+                                                                                              "greedy")  # fmt: skip
 
 
 def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tmp_path):
@@ -48,6 +64,8 @@ def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tm
         (["--symmetrise", "sum"], "--symmetrise must be one of max, mean, min, got 'sum'"),
         (["--steps", "0"], "discover: steps must be a positive integer, got 0"),
         (["--set", "lr=-1"], "discover: lr must be a positive number, got -1"),
+        (["--set", "normalise=column"], "discover: normalise must be one of none, row, got 'column'"),
+        (["--set", "reward_reserve=1"], "discover: reward_reserve must be a share in [0, 1), got 1"),
     ],
 )
 def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, message):

@@ -5,8 +5,7 @@
 name: hallway
 envs:
   - name: hallway
-discovery:
-  steps: 100000
+discovery: {}  # the hallway's discovery defaults (depgraph.discovery.ENV_DEFAULTS): 400k steps of uniform play
 partitions:
   top: 2
   fixed: [groups]
