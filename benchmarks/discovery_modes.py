@@ -3,7 +3,8 @@
 Both modes see the same number of env steps and updates *per pair* (``--steps``): the
 batched mode trains every pair critic in one run of ``--steps``, the sequential mode runs
 ``--steps`` once per ordered pair.  Printed: both wall times, their ratio (goal >= 10x)
-and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8).
+and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8),
+as discovery outputs them (normalised as the env's discovery defaults say) and raw.
 
     python -m benchmarks.discovery_modes [--steps 3000] [--seed 0]
 """
@@ -36,12 +37,14 @@ def main() -> None:
     n = batched.xi.shape[0]
     off = ~np.eye(n, dtype=bool)
     rho = spearmanr(batched.xi[off], sequential.xi[off]).statistic
+    rho_raw = spearmanr(batched.raw[off], sequential.raw[off]).statistic
     ratio = sequential.wall_s / batched.wall_s
     print(f"{args.env} {args.env_args}: {n * (n - 1)} pairs, {args.steps} env steps per pair")
     print(f"batched {batched.wall_s:.1f} s, sequential {sequential.wall_s:.1f} s: {ratio:.1f}x "
           f"({'meets' if ratio >= 10 else 'MISSES'} the 10x goal)")  # fmt: skip
-    print(f"Spearman rank correlation of the two xi matrices: {rho:.3f} "
-          f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal)")  # fmt: skip
+    config = discover_config(base)
+    print(f"Spearman rank correlation of the two xi matrices ({config.normalise} normalisation): {rho:.3f} "
+          f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal); before normalisation {rho_raw:.3f}")  # fmt: skip
 
 
 if __name__ == "__main__":
