@@ -6,7 +6,7 @@ batched mode trains every pair critic in one run of ``--steps``, the sequential 
 and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8),
 as discovery outputs them (normalised as the env's discovery defaults say) and raw.
 
-    python -m benchmarks.discovery_modes [--steps 3000] [--seed 0]
+    python -m benchmarks.discovery_modes [--steps 3000] [--seed 0] [--set KEY=VALUE ...]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from depgraph.discovery import discover, discover_config
+from studies.cli import parse_pairs
 
 SMALL_HALLWAY = {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30}
 
@@ -29,9 +30,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--num-envs", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="any other discovery setting for both modes, e.g. --set pair_policy=greedy")  # fmt: skip
     args = parser.parse_args()
     base = {"env": args.env, "env_args": json.loads(args.env_args), "steps": args.steps,
-            "num_envs": args.num_envs, "seed": args.seed}  # fmt: skip
+            "num_envs": args.num_envs, "seed": args.seed, **parse_pairs(args.set, "--set")}  # fmt: skip
     batched = discover(discover_config({**base, "mode": "batched"}), show_progress=False)
     sequential = discover(discover_config({**base, "mode": "sequential"}), show_progress=False)
     n = batched.xi.shape[0]
