@@ -22,8 +22,9 @@ cart's neighbour through the spring one step later), which a one-step target val
 i's own observation misses.
 
 xi_ij = max_{a_i} Var_{a_j} q_i^j(., a_i, a_j), averaged over the valid steps of replay
-batches (the arithmetic mean over states; no normalisation: thresholds work on log
-values, so a common scale does not matter).
+batches (the arithmetic mean over states).  A scale common to all of xi does not matter,
+since thresholds work on log values; scales that differ from row to row do, and
+``depgraph.discovery`` can divide each row by its largest entry (``normalise="row"``).
 """
 
 from __future__ import annotations
