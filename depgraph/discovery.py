@@ -153,7 +153,10 @@ class DiscoverConfig:
 
 
 def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
-    """The config of ``overrides`` over the env's :data:`ENV_DEFAULTS` over the dataclass defaults."""
+    """The config of ``overrides`` over the env's :data:`ENV_DEFAULTS` over the dataclass defaults.
+    A None for a field whose default is not None means "not given" (``--steps`` left out)."""
+    defaults_of = {f.name: f.default for f in dataclasses.fields(DiscoverConfig)}
+    overrides = {k: v for k, v in overrides.items() if v is not None or defaults_of.get(k) is None}
     env = overrides.get("env", DiscoverConfig.env)
     defaults = ENV_DEFAULTS.get(env, {}) if isinstance(env, str) else {}
     return config_from_overrides(DiscoverConfig, {**defaults, **overrides}, "discover")

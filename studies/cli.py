@@ -244,10 +244,9 @@ def run_discover(args: argparse.Namespace) -> None:
     from depgraph.report import write_discovery
     from locfacmac.envs import make_env
 
-    given = {k: v for k, v in (("steps", args.steps), ("num_envs", args.num_envs)) if v is not None}
-    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), **given, "seed": args.seed,
-                 "mode": args.mode, "threshold": args.threshold, "symmetrise": args.symmetrise,
-                 **parse_pairs(args.set, "--set")}  # fmt: skip
+    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), "steps": args.steps,
+                 "seed": args.seed, "num_envs": args.num_envs, "mode": args.mode, "threshold": args.threshold,
+                 "symmetrise": args.symmetrise, **parse_pairs(args.set, "--set")}  # fmt: skip
     config = discover_config(overrides)
     Threshold.parse(config.threshold)
     if config.symmetrise not in SYMMETRISE_RULES:

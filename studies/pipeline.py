@@ -73,8 +73,8 @@ def discovery_step(study: StudyConfig, entry: EnvEntry, out: Path, show_progress
     if (where / "discovery.json").is_file():
         return where
     d = study.discovery
-    given = {k: v for k, v in (("steps", d.steps), ("num_envs", d.num_envs)) if v is not None}
-    config = discover_config({"env": entry.name, "env_args": dict(entry.args), **given, "seed": d.seed, **d.set})
+    config = discover_config({"env": entry.name, "env_args": dict(entry.args), "steps": d.steps,
+                              "num_envs": d.num_envs, "seed": d.seed, **d.set})  # fmt: skip
     env = make_env(entry.name, **entry.args)
     found = discover(config, show_progress=show_progress)
     write_discovery(where, config, found, env.true_graph(), getattr(env, "reward_groups", None))
