@@ -7,17 +7,17 @@ envs:
   label: null
 discovery:
   enabled: true
-  steps: 100000
-  num_envs: 8
+  steps: null
+  num_envs: null
   seed: 0
   set: {}
 partitions:
-  top: 1
+  top: 2
   fixed:
   - groups
   methods: null
   max_block_size: null
-  graph: 'true'
+  graph: discovered
 algorithms:
 - locfacmac
 - lomaq
