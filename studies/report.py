@@ -239,8 +239,9 @@ def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[di
     lines = [f"# Study: {study.name}", "",
              f"Written by `locfac study` on {time.strftime('%Y-%m-%d %H:%M %Z')} ({os.cpu_count()} CPUs). "
              f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
-             f"{', '.join(study.algorithms)} on {', '.join(e.key for e in study.envs)}, seeds {list(study.seeds)}, "
-             f"kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
+             f"{', '.join(study.algorithms)} on "
+             f"{', '.join(f'{e.key} ({e.steps or study.steps:,} env steps per cell)' for e in study.envs)}, "
+             f"seeds {list(study.seeds)}, kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
              "Loc-FACMAC against the baselines: `comparisons.csv`; the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
     every_claim = []
     for entry in study.envs:
