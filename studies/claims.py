@@ -24,8 +24,8 @@ from scipy import stats
 from studies.results import best_of, final_scores, fmt
 from studies.stats import probability_of_improvement
 
-ORDERINGS = (("locfacmac", "facmac"), ("lomaq", "qmix"))
-LADDERS = (("locfacmac", "facmac"), ("lomaq", "qmix"))  # (partitioned algorithm, its one-block form)
+# (partitioned algorithm, its one-block form): the pairs each claim is checked on
+PAIRS = (("locfacmac", "facmac"), ("lomaq", "qmix"))
 CLAIM_COLUMNS = ("env", "claim", "holds", "evidence")
 NAMES = {"locfacmac": "Loc-FACMAC", "facmac": "FACMAC", "lomaq": "LOMAQ", "qmix": "QMIX"}
 
@@ -64,8 +64,8 @@ def blocks_ladder(table: list[dict[str, Any]], env: str, alg: str, one_block: st
 def paper_claims(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> list[dict[str, Any]]:
     """The claims that ``env``'s cells can speak to, each with ``holds`` and its evidence."""
     table = [t for t in table if t["env"] == env]
-    found = [ordering(rows, table, env, a, b) for a, b in ORDERINGS]
-    found += [blocks_ladder(table, env, a, b) for a, b in LADDERS]
+    found = [ordering(rows, table, env, a, b) for a, b in PAIRS]
+    found += [blocks_ladder(table, env, a, b) for a, b in PAIRS]
     return [c for c in found if c is not None]
 
 
