@@ -5,6 +5,8 @@ batched mode trains every pair critic in one run of ``--steps``, the sequential 
 ``--steps`` once per ordered pair.  Printed: both wall times, their ratio (goal >= 10x)
 and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8),
 as discovery outputs them (normalised as the env's discovery defaults say) and raw.
+For reference, also the rollout mode (xi measured on the simulator, no critics) at its
+defaults: its wall time and the Spearman correlation of its xi with each mode's.
 
     python -m benchmarks.discovery_modes [--steps 3000] [--seed 0] [--set KEY=VALUE ...]
 """
@@ -48,6 +50,10 @@ def main() -> None:
     config = discover_config(base)
     print(f"Spearman rank correlation of the two xi matrices ({config.normalise} normalisation): {rho:.3f} "
           f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal); before normalisation {rho_raw:.3f}")  # fmt: skip
+    rollout = discover(discover_config({**base, "mode": "rollout"}), show_progress=False)
+    print(f"rollout (no critics) {rollout.wall_s:.1f} s; Spearman of its xi with batched "
+          f"{spearmanr(rollout.xi[off], batched.xi[off]).statistic:.3f}, with sequential "
+          f"{spearmanr(rollout.xi[off], sequential.xi[off]).statistic:.3f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -5,7 +5,9 @@
 network, so discovery costs about one training run.  ``sequential`` mode is Algorithm 2
 as written: for each ordered pair, a fresh data-collecting run with its own independent
 learners and that one pair's critic, for the same number of env steps (and so the same
-number of updates per pair); it is kept for comparison.
+number of updates per pair); it is kept for comparison.  ``rollout`` mode measures the
+same xi on the simulator itself, by counterfactual rollouts, with no critics to learn
+(``depgraph.rollouts``).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import torch
 from torch import Tensor
 
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
+from depgraph.rollouts import rollout_steps, rollout_xi
 from locfacmac.acting import AgentActor, epsilon_at
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
@@ -31,7 +34,7 @@ from locfacmac.progress import progress_bar
 from locfacmac.train_config import resolve_train_config
 from locfacmac.training import Run, build_run
 
-MODES = ("batched", "sequential")
+MODES = ("batched", "sequential", "rollout")
 # "row" puts every agent's influences on one scale: xi_ij / max_k xi_ik, the share of the
 # strongest influence on agent i that j has.  Raw xi compares agents whose values move on
 # very different scales (a hallway group that scores 20 times less often has its whole
@@ -57,6 +60,10 @@ ENV_DEFAULTS: dict[str, dict[str, Any]] = {
         "pair_lr": 0.001,
         "pair_target_rate": 0.05,
         "xi_checkpoints": 4,
+        # rollout mode: a push reaches a neighbour's return only after a few steps (none within
+        # 3, by rollouts), and over 20 steps it reaches carts two away as well (6 carts, seed 0:
+        # f1 0.714 at 20, 1.0 at 10)
+        "rollout_horizon": 10,
     },
     # hallway: a group scores only when all its members reach the goal on the same step.  Under
     # uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a 2-agent
@@ -109,6 +116,11 @@ class DiscoverConfig:
     reward_reserve: float = 0.0
     normalise: str = "none"  # "row": each row of xi divided by its largest entry (see NORMALISE)
     threads: int = 1
+    # rollout mode (``steps``, the learners and the critics do not apply): sampled states,
+    # worlds per value of an agent's first action, and steps rolled forward from each state
+    rollout_states: int = 256
+    rollout_repeats: int = 2
+    rollout_horizon: int = 20
 
     def validate(self) -> None:
         for key in (
@@ -122,6 +134,9 @@ class DiscoverConfig:
             "threads",
             "updates_per_iteration",
             "pair_updates",
+            "rollout_states",
+            "rollout_repeats",
+            "rollout_horizon",
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
@@ -298,9 +313,23 @@ def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
 def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     """The xi matrix of ``config.env``: xi[i, j] is agent j's influence on agent i's value."""
     torch.set_num_threads(config.threads)
-    n = make_env(config.env, **config.env_args).n_agents
+    probe = make_env(config.env, **config.env_args)
+    n = probe.n_agents
     pairs = ordered_pairs(n)
     start = time.perf_counter()
+    if config.mode == "rollout":
+        budget = rollout_steps(n, probe.n_actions, config.rollout_states, config.rollout_repeats,
+                               config.rollout_horizon)  # fmt: skip
+        taken = [0]
+        with progress_bar(budget, f"discover {config.env} (rollout)", show_progress, unit="step") as bar:
+
+            def advance(k: int) -> None:
+                taken[0] += k
+                bar.update(k)
+
+            xi = rollout_xi(config.env, config.env_args, config.seed, config.rollout_states, config.rollout_repeats,
+                            config.rollout_horizon, config.gamma, advance)  # fmt: skip
+        return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
     per_pair_runs = 1 if config.mode == "batched" else len(pairs)
     total = config.steps * per_pair_runs
     with progress_bar(total, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:

@@ -99,15 +99,18 @@ def build_parser() -> Parser:
     discover = commands.add_parser(
         "discover", help="discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
         description="Train independent Q-learners and, beside them, a pairwise critic for every ordered "
-        "pair of agents; xi_ij = max_{a_i} Var_{a_j} q_i^j measures agent j's influence on agent i. "
+        "pair of agents; xi_ij = max_{a_i} Var_{a_j} q_i^j measures agent j's influence on agent i "
+        "(--mode rollout measures it on the simulator instead). "
         "Writes xi, the thresholded graph in several formats, a heatmap and discovery.json into --out.",
     )  # fmt: skip
     add_env_options(discover)
     discover.add_argument("--steps", type=int,
                           help="env steps of training (default 40000; hallway 400000, see depgraph.discovery)")
     discover.add_argument("--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)")
-    discover.add_argument("--mode", default="batched", choices=["batched", "sequential"],
-                          help="all pair critics in one network (default) or one pair at a time, as Algorithm 2")  # fmt: skip
+    discover.add_argument("--mode", default="batched", choices=["batched", "sequential", "rollout"],
+                          help="all pair critics in one network (default), one pair at a time as Algorithm 2, "
+                          "or rollout: the same xi measured on the simulator by counterfactual rollouts, no "
+                          "critics (--steps and --num-envs do not apply; see --set rollout_states=...)")  # fmt: skip
     discover.add_argument("--threshold", default="otsu",
                           help="a number, quantile:Q, topk:K, otsu (default: Otsu on log xi) or gap")  # fmt: skip
     discover.add_argument("--symmetrise", default="max", help="max (default), mean or min of xi_ij and xi_ji")

@@ -104,6 +104,31 @@ def test_disabled_autoreset_freezes_ended_copies(name):
     assert (terminated | truncated).all(), "ended copies repeat their final flags"
 
 
+@pytest.mark.parametrize("name", NAMES)
+def test_restored_copies_continue_exactly_as_their_originals(name):
+    source = make_env(name, num_envs=6, seed=0, episode_limit=12, autoreset_mode="disabled")
+    source.reset()
+    gen = torch.Generator().manual_seed(3)
+    for _ in range(5):
+        source.step(source.random_actions(gen))
+    rows = torch.tensor([4, 1, 1])
+    clone = make_env(name, num_envs=3, seed=9, episode_limit=12, autoreset_mode="disabled")
+    clone.reset()
+    clone.restore(source.snapshot(rows))
+    for _ in range(10):  # past the episode limit: the clocks moved with the copies
+        actions = source.random_actions(gen)
+        want = source.step(actions)
+        got = clone.step(actions[rows])
+        for a, b in zip(want[:5], got[:5]):
+            assert torch.equal(a[rows], b)
+
+
+def test_a_snapshot_of_another_size_is_rejected():
+    env = make_env("hallway", num_envs=2, seed=0)
+    with pytest.raises(InvalidInput, match="a snapshot of \\[3\\] copies .* does not fit this env of 2 copies"):
+        env.restore(make_env("hallway", num_envs=3, seed=0).snapshot())
+
+
 def test_unknown_autoreset_mode_is_rejected():
     with pytest.raises(InvalidInput, match="autoreset_mode must be one of next_step, same_step, disabled"):
         make_env("hallway", autoreset_mode="sometimes")

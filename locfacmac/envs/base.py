@@ -37,12 +37,16 @@ from torch import Tensor
 from locfacmac.errors import InvalidInput
 
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
+CLOCKS = ("t", "_ended", "_last_terminated", "_last_truncated")  # per-copy episode bookkeeping
 
 
 class VecEnv(ABC):
     """``B`` copies of an ``n_agents`` task, stepped together (see the module docstring)."""
 
     name: ClassVar[str]
+    # The tensors that hold the copies' state (attribute -> the axis that indexes copies),
+    # besides the episode clocks this class keeps; snapshot() and restore() move them.
+    copy_state: ClassVar[dict[str, int]]
     n_agents: int
     n_actions: int
     obs_dim: int
@@ -168,6 +172,27 @@ class VecEnv(ABC):
             self._ended = terminated | truncated
         obs, state = self._observe_all()
         return obs, state, rewards, terminated, truncated, info
+
+    def snapshot(self, rows: Tensor | None = None) -> dict[str, Tensor]:
+        """Clones of the state of the copies ``rows`` (default all), copies on axis 0:
+        everything :meth:`restore` needs to continue them exactly, episode clocks included."""
+        rows = torch.arange(self.num_envs, device=self.device) if rows is None else rows
+        snap = {name: getattr(self, name).index_select(0, rows).clone() for name in CLOCKS}
+        for name, axis in self.copy_state.items():
+            snap[name] = getattr(self, name).index_select(axis, rows).movedim(axis, 0).clone()
+        return snap
+
+    def restore(self, snap: dict[str, Tensor]) -> None:
+        """Put every copy in the state of the matching row of ``snap`` (from :meth:`snapshot`
+        of an env of the same task, with as many rows as this env has copies)."""
+        rows = {int(v.shape[0]) for v in snap.values()}
+        if rows != {self.num_envs} or set(snap) != {*CLOCKS, *self.copy_state}:
+            raise InvalidInput(f"{self.name}: a snapshot of {sorted(rows)} copies with fields {sorted(snap)} "
+                               f"does not fit this env of {self.num_envs} copies")  # fmt: skip
+        for name in CLOCKS:
+            setattr(self, name, snap[name].clone())
+        for name, axis in self.copy_state.items():
+            setattr(self, name, snap[name].movedim(0, axis).clone().contiguous())
 
     def random_actions(self, generator: torch.Generator | None = None) -> Tensor:
         """Uniform random actions ``[B, N]`` (int64) from ``generator`` (default: the env's)."""

@@ -87,6 +87,7 @@ class BCN(VecEnv):
     """
 
     name = "bcn"
+    copy_state = {"_s": 0}
     n_actions = len(MOVES)
 
     def __init__(self, config: BCNConfig, num_envs: int, seed: int, **kwargs) -> None:

@@ -122,6 +122,7 @@ class Hallway(VecEnv):
     """Group Hallway over ``num_envs`` copies (see the module docstring)."""
 
     name = "hallway"
+    copy_state = {"_pos": 0, "group_status": 0, "agent_active": 0}
     n_actions = 3
 
     def __init__(self, config: HallwayConfig, num_envs: int, seed: int, **kwargs) -> None:

@@ -88,6 +88,7 @@ class MultiCartPole(VecEnv):
     """Coupled cart-poles over ``num_envs`` copies (see the module docstring)."""
 
     name = "multi_cartpole"
+    copy_state = {"_s": 1, "alive": 0}
     n_actions = 2
 
     def __init__(self, config: MultiCartPoleConfig, num_envs: int, seed: int, **kwargs) -> None:

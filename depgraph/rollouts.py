@@ -1,0 +1,121 @@
+"""xi by counterfactual rollouts of the simulator (``--mode rollout``).
+
+The same quantity as the pair critics estimate, ``xi_ij = E_s[max_{a_i} Var_{a_j}
+q_i^j(s, a_i, a_j)]`` with q_i^j the expected discounted local return of agent i under
+uniform play, but measured on the simulator instead of learned: every sampled state is
+copied, agent j's first action is set to each of its values in turn, and the copies are
+rolled forward ``horizon`` steps.
+
+The copies that differ only in a_j share every other random number (common random
+numbers: the other agents' actions at every step, j's own later actions), so a_j's
+effect on G_i is measured without the noise of the rest of play.  Under uniform play
+no agent reacts to another, so an agent that cannot reach i's reward within the horizon
+gets exactly 0 rather than an estimation floor.  That is what the critics lacked on
+bcn, where a neighbour changes i's return in only 1-5% of states (see BENCHMARKS.md).
+
+For one j, ``worlds`` random continuations are run from each state; in them agent i's
+first action takes each value equally often, so q_i^j(s, v, a_j) is the mean over the
+worlds where a_i = v, and the max over v follows.  Needs a simulator whose copies can
+be saved and restored (``VecEnv.snapshot``/``restore``), which all built-in envs are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from locfacmac.envs import make_env
+from locfacmac.envs.base import VecEnv
+
+MAX_COPIES = 1 << 16  # copies stepped in one call; bounds memory, not the result
+
+
+def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
+    """A snapshot of each of ``env``'s copies at a uniformly drawn time of uniform play
+    (a copy whose episode has just ended is taken one step later, in its next episode)."""
+    env.reset()
+    B = env.num_envs
+    due = torch.randint(0, env.episode_limit, (B,), generator=generator)
+    states = env.snapshot()
+    taken = torch.zeros(B, dtype=torch.bool)
+    step = 0
+    while not bool(taken.all()):
+        rows = ((due <= step) & ~taken & ~env._ended).nonzero().squeeze(1)
+        if len(rows):
+            for name, value in env.snapshot(rows).items():
+                states[name][rows] = value
+            taken[rows] = True
+        env.step(torch.randint(0, env.n_actions, (B, env.n_agents), generator=generator))
+        step += 1
+    return states
+
+
+def rollout_steps(n_agents: int, n_actions: int, states: int, repeats: int, horizon: int) -> int:
+    """The env-step budget: every state, intervened agent, world, a_j value and step."""
+    return states * n_agents * repeats * n_actions * n_actions * horizon
+
+
+def rollout_xi(env_name: str, env_args: dict, seed: int, states: int, repeats: int, horizon: int,
+               gamma: float, advance: Callable[[int], None] | None = None) -> np.ndarray:  # fmt: skip
+    """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * n_actions`` worlds
+    per state and intervened agent, ``horizon`` steps discounted by ``gamma``.
+    ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
+    generator = torch.Generator().manual_seed(seed)
+    start = sample_states(make_env(env_name, num_envs=states, seed=seed, **env_args), generator)
+    probe = make_env(env_name, **env_args)
+    N, A = probe.n_agents, probe.n_actions
+    worlds = repeats * A
+    per_state = worlds * A
+    chunk = max(1, MAX_COPIES // per_state)
+    envs: dict[int, VecEnv] = {}
+    total = torch.zeros(N, N, dtype=torch.float64)
+    for j in range(N):
+        for lo in range(0, states, chunk):
+            rows = torch.arange(lo, min(lo + chunk, states))
+            S = len(rows)
+            if S not in envs:
+                envs[S] = make_env(env_name, num_envs=S * per_state, seed=seed, autoreset_mode="disabled",
+                                   **env_args)  # fmt: skip
+            env = envs[S]
+            env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
+            first, returns = intervened_returns(env, j, S, worlds, horizon, gamma, generator, advance)
+            total[:, j] += influence_of(first, returns, A, repeats).sum(0).double()
+    xi = (total / states).numpy()
+    np.fill_diagonal(xi, 0.0)
+    return xi
+
+
+def intervened_returns(env: VecEnv, j: int, S: int, worlds: int, horizon: int, gamma: float,
+                       generator: torch.Generator, advance: Callable[[int], None] | None) -> tuple[Tensor, Tensor]:  # fmt: skip
+    """Roll ``env`` (``S`` states x ``worlds`` x each a_j, in that order) ``horizon`` steps.
+
+    Returns the first actions ``[S, W, N]`` (each agent takes every value ``W / A``
+    times over the worlds of a state) and the discounted local returns ``[S, W, A, N]``.
+    """
+    N, A = env.n_agents, env.n_actions
+    first = torch.argsort(torch.rand(S, N, worlds, generator=generator), -1).remainder_(A).transpose(1, 2)
+    returns = torch.zeros(S, worlds, A, N)
+    for t in range(horizon):
+        if t == 0:
+            actions = first[:, :, None, :].repeat(1, 1, A, 1)
+            actions[..., j] = torch.arange(A)
+        else:  # the same draw for every a_j: the copies of one world differ only in a_j
+            actions = torch.randint(0, A, (S, worlds, 1, N), generator=generator).expand(S, worlds, A, N)
+        _, _, rewards, terminated, truncated, _ = env.step(actions.reshape(-1, N).contiguous())
+        returns += gamma**t * rewards.view(S, worlds, A, N)
+        if advance is not None:
+            advance(env.num_envs)
+        if bool((terminated | truncated).all()):
+            break
+    return first, returns
+
+
+def influence_of(first: Tensor, returns: Tensor, A: int, repeats: int) -> Tensor:
+    """``[S, N]``: per state, max over v of Var over a_j of q_i(v, a_j), q the mean
+    return over the worlds in which agent i's first action was v."""
+    chosen = torch.nn.functional.one_hot(first, A).to(returns.dtype)  # [S, W, N, V]
+    q = torch.einsum("swai,swiv->svai", returns, chosen) / repeats  # [S, V, A, N]
+    return q.var(2, unbiased=False).amax(1)  # [S, N]
