@@ -5,6 +5,7 @@ batched mode trains every pair critic in one run of ``--steps``, the sequential 
 ``--steps`` once per ordered pair.  Printed: both wall times, their ratio (goal >= 10x)
 and the Spearman rank correlation of the two xi matrices' off-diagonal entries (goal >= 0.8),
 as discovery outputs them (normalised as the env's discovery defaults say) and raw.
+A throwaway run first takes the process's one-time costs (about 1.3 s of imports).
 For reference, also the rollout mode (xi measured on the simulator, no critics) at its
 defaults: its wall time and the Spearman correlation of its xi with each mode's.
 
@@ -37,6 +38,9 @@ def main() -> None:
     args = parser.parse_args()
     base = {"env": args.env, "env_args": json.loads(args.env_args), "steps": args.steps,
             "num_envs": args.num_envs, "seed": args.seed, **parse_pairs(args.set, "--set")}  # fmt: skip
+    # one-time costs of the process (torch imports its compiler on the first optimiser) go
+    # to a throwaway run, not to whichever mode happens to be timed first
+    discover(discover_config({**base, "steps": 1, "mode": "batched"}), show_progress=False)
     batched = discover(discover_config({**base, "mode": "batched"}), show_progress=False)
     sequential = discover(discover_config({**base, "mode": "sequential"}), show_progress=False)
     n = batched.xi.shape[0]

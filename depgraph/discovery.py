@@ -24,7 +24,7 @@ from torch import Tensor
 
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
 from depgraph.rollouts import rollout_steps, rollout_xi
-from locfacmac.acting import AgentActor, epsilon_at
+from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
 from locfacmac.envs import make_env
@@ -237,6 +237,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
     optimiser = make_optimiser(params, "adam", config.pair_lr or config.lr)
     rate = config.pair_target_rate or c.target_update_rate
     actor = AgentActor(run.learner.policy, run.task.n_actions, False)
+    A = run.task.n_actions
     # the learners act only through epsilon-greedy play and greedy pair targets: with neither,
     # training them would change nothing but the time taken
     learners_matter = config.pair_policy == "greedy" or min(c.epsilon_start, c.epsilon_finish) < 1
@@ -249,7 +250,10 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
             checks += 1
         epsilon = epsilon_at(t_env, c.epsilon_start, c.epsilon_finish, c.epsilon_anneal_steps)
         actor.reset(c.num_envs)
-        episodes = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
+        if epsilon >= 1:  # uniform play: the learners' choice would be discarded, so skip their net
+            episodes = collect_episodes(run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator)[1])
+        else:
+            episodes = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
         run.buffer.insert(episodes)
         done = int(episodes.mask.sum())
         t_env += done

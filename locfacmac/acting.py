@@ -20,6 +20,14 @@ def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> fl
     return start + fraction * (finish - start)
 
 
+def exploration_draws(shape: torch.Size, n_actions: int, generator: torch.Generator | None) -> tuple[Tensor, Tensor]:
+    """The two draws of epsilon-greedy play, in the actor's order: the uniforms that decide
+    who explores (``u < epsilon``) and the random actions they take.  At epsilon 1 every
+    action is the random one, so uniform play can skip the net and stay draw-for-draw equal."""
+    u = torch.rand(shape, generator=generator)
+    return u, torch.randint(0, n_actions, shape, generator=generator)
+
+
 class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state and last action."""
 
@@ -41,8 +49,7 @@ class AgentActor:
         out, self.hidden = self.net(inputs, self.hidden)
         actions = out.argmax(-1)  # [B, N]
         if epsilon > 0:
-            explore = torch.rand(actions.shape, generator=generator) < epsilon
-            random = torch.randint(0, self.n_actions, actions.shape, generator=generator)
-            actions = torch.where(explore, random, actions)
+            u, random = exploration_draws(actions.shape, self.n_actions, generator)
+            actions = torch.where(u < epsilon, random, actions)
         self.last = actions
         return actions

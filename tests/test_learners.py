@@ -98,6 +98,18 @@ def test_straight_through_gumbel_is_one_hot_with_the_softmax_gradient():
     assert logits.grad is not None and logits.grad.abs().sum() > 0
 
 
+def test_uniform_play_without_the_net_draws_what_the_actor_draws_at_epsilon_one():
+    from locfacmac.acting import AgentActor, exploration_draws
+
+    net = RecurrentAgents(5, 9, 3)
+    actor = AgentActor(net, 3, agent_id=False)
+    actor.reset(6)
+    obs = torch.zeros(6, 5, 6)
+    by_actor, by_draws = torch.Generator().manual_seed(4), torch.Generator().manual_seed(4)
+    for _ in range(3):
+        assert torch.equal(actor(obs, 1.0, by_actor), exploration_draws((6, 5), 3, by_draws)[1])
+
+
 @pytest.mark.parametrize("alg", list(ALGORITHMS))
 def test_every_algorithm_trains_and_round_trips_its_state(alg):
     config = small_config(alg=alg)
