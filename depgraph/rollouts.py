@@ -43,7 +43,7 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
     taken = torch.zeros(B, dtype=torch.bool)
     step = 0
     while not bool(taken.all()):
-        rows = ((due <= step) & ~taken & ~env._ended).nonzero().squeeze(1)
+        rows = ((due <= step) & ~taken & ~env.ended).nonzero().squeeze(1)
         if len(rows):
             for name, value in env.snapshot(rows).items():
                 states[name][rows] = value

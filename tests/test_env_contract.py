@@ -102,6 +102,9 @@ def test_disabled_autoreset_freezes_ended_copies(name):
     assert torch.equal(env.physics_state, frozen)
     assert rewards.abs().sum() == 0
     assert (terminated | truncated).all(), "ended copies repeat their final flags"
+    assert env.ended.all()
+    env.reset()
+    assert not env.ended.any()
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -173,6 +173,12 @@ class VecEnv(ABC):
         obs, state = self._observe_all()
         return obs, state, rewards, terminated, truncated, info
 
+    @property
+    def ended(self) -> Tensor:
+        """``[B]`` bool: copies whose episode has ended and that have not restarted yet (in
+        ``next_step`` mode until the next step, in ``disabled`` mode until :meth:`reset`)."""
+        return self._ended.clone()
+
     def snapshot(self, rows: Tensor | None = None) -> dict[str, Tensor]:
         """Clones of the state of the copies ``rows`` (default all), copies on axis 0:
         everything :meth:`restore` needs to continue them exactly, episode clocks included."""
