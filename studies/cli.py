@@ -250,6 +250,9 @@ def run_discover(args: argparse.Namespace) -> None:
     overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), "steps": args.steps,
                  "seed": args.seed, "num_envs": args.num_envs, "mode": args.mode, "threshold": args.threshold,
                  "symmetrise": args.symmetrise, **parse_pairs(args.set, "--set")}  # fmt: skip
+    if args.mode == "rollout" and (args.steps is not None or args.num_envs is not None):
+        raise InvalidInput("--steps and --num-envs do not apply to --mode rollout; its budget is "
+                           "--set rollout_states=N, rollout_repeats=N and rollout_horizon=N")  # fmt: skip
     config = discover_config(overrides)
     Threshold.parse(config.threshold)
     if config.symmetrise not in SYMMETRISE_RULES:

@@ -59,10 +59,18 @@ def test_the_influence_is_the_largest_spread_over_a_j_at_any_first_action_of_i()
     assert spread.tolist() == [[0.25, 0.0]]  # Var of (0, 1) at a_0 = 1; nothing for agent 1
 
 
-@pytest.mark.parametrize("key", ["rollout_states", "rollout_repeats", "rollout_horizon"])
-def test_bad_rollout_sizes_fail_before_any_work(tmp_path, capsys, key):
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        *((["--set", f"{key}=0"], f"discover: {key} must be a positive integer, got 0")
+          for key in ("rollout_states", "rollout_repeats", "rollout_horizon")),
+        (["--steps", "1000"], "--steps and --num-envs do not apply to --mode rollout"),
+        (["--num-envs", "4"], "--steps and --num-envs do not apply to --mode rollout"),
+    ],
+)  # fmt: skip
+def test_bad_rollout_settings_fail_before_any_work(tmp_path, capsys, extra, message):
     with pytest.raises(SystemExit) as exit_:
-        main(["discover", "--env", "bcn", "--mode", "rollout", "--set", f"{key}=0", "--out", str(tmp_path / "d")])
+        main(["discover", "--env", "bcn", "--mode", "rollout", *extra, "--out", str(tmp_path / "d")])
     err = capsys.readouterr().err.strip()
-    assert exit_.value.code == 2 and f"discover: {key} must be a positive integer, got 0" in err
+    assert exit_.value.code == 2 and message in err
     assert len(err.splitlines()) == 1 and not (tmp_path / "d").exists()
