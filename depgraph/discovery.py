@@ -251,7 +251,9 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
         epsilon = epsilon_at(t_env, c.epsilon_start, c.epsilon_finish, c.epsilon_anneal_steps)
         actor.reset(c.num_envs)
         if epsilon >= 1:  # uniform play: the learners' choice would be discarded, so skip their net
-            episodes = collect_episodes(run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator)[1])
+            episodes = collect_episodes(
+                run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator)[1]
+            )
         else:
             episodes = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
         run.buffer.insert(episodes)

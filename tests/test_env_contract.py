@@ -132,6 +132,16 @@ def test_a_snapshot_of_another_size_is_rejected():
         env.restore(make_env("hallway", num_envs=3, seed=0).snapshot())
 
 
+def test_an_env_without_copy_state_says_it_cannot_be_snapshotted():
+    from locfacmac.envs.hallway import Hallway, HallwayConfig
+
+    class Undeclared(Hallway):  # an env written without the table
+        copy_state = None
+
+    with pytest.raises(InvalidInput, match="hallway: this environment does not declare its copy_state"):
+        Undeclared(HallwayConfig(), num_envs=2, seed=0).snapshot()
+
+
 def test_unknown_autoreset_mode_is_rejected():
     with pytest.raises(InvalidInput, match="autoreset_mode must be one of next_step, same_step, disabled"):
         make_env("hallway", autoreset_mode="sometimes")

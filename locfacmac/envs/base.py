@@ -46,7 +46,8 @@ class VecEnv(ABC):
     name: ClassVar[str]
     # The tensors that hold the copies' state (attribute -> the axis that indexes copies),
     # besides the episode clocks this class keeps; snapshot() and restore() move them.
-    copy_state: ClassVar[dict[str, int]]
+    # None: the env cannot be saved and restored.
+    copy_state: ClassVar[dict[str, int] | None] = None
     n_agents: int
     n_actions: int
     obs_dim: int
@@ -182,6 +183,9 @@ class VecEnv(ABC):
     def snapshot(self, rows: Tensor | None = None) -> dict[str, Tensor]:
         """Clones of the state of the copies ``rows`` (default all), copies on axis 0:
         everything :meth:`restore` needs to continue them exactly, episode clocks included."""
+        if self.copy_state is None:
+            raise InvalidInput(f"{self.name}: this environment does not declare its copy_state, so its "
+                               "copies cannot be saved and restored (needed by --mode rollout)")  # fmt: skip
         rows = torch.arange(self.num_envs, device=self.device) if rows is None else rows
         snap = {name: getattr(self, name).index_select(0, rows).clone() for name in CLOCKS}
         for name, axis in self.copy_state.items():
