@@ -18,7 +18,8 @@ import statistics
 import numpy as np
 
 from depgraph.discovery import discover, discover_config
-from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
+from depgraph.graph import recovery
+from depgraph.report import discovered_graph
 from locfacmac.envs import make_env
 from studies.cli import parse_pairs
 
@@ -39,8 +40,7 @@ def one_seed(overrides: dict, seed: int) -> dict[str, float]:
     config = discover_config({**overrides, "seed": seed})
     found = discover(config, show_progress=False)
     truth = make_env(config.env, **config.env_args).true_graph()
-    xi = symmetrise(found.xi, config.symmetrise)
-    graph, _ = threshold_graph(xi, Threshold.parse(config.threshold))
+    xi, graph, _ = discovered_graph(found.xi, config)
     return {**recovery(xi, graph, truth), "within_across": within_across(xi, list(truth.edges())),
             "wall_s": found.wall_s}  # fmt: skip
 

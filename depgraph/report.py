@@ -50,13 +50,18 @@ def draw_heatmap(xi: np.ndarray, truth: nx.Graph, path: str | Path, title: str) 
     return Path(path)
 
 
+def discovered_graph(xi: np.ndarray, config: DiscoverConfig) -> tuple[np.ndarray, nx.Graph, float]:
+    """``xi`` symmetrised and thresholded as ``config`` says: ``(sym, graph, threshold used)``."""
+    sym = symmetrise(xi, config.symmetrise)
+    graph, used = threshold_graph(sym, Threshold.parse(config.threshold))
+    return sym, graph, used
+
+
 def write_discovery(out: str | Path, config: DiscoverConfig, found: Discovery, truth: nx.Graph,
                     groups: Any = None) -> dict[str, Any]:  # fmt: skip
     """Threshold ``found.xi`` and write every output file into ``out``; returns discovery.json's content."""
     out = Path(out)
-    threshold = Threshold.parse(config.threshold)
-    sym = symmetrise(found.xi, config.symmetrise)
-    graph, used = threshold_graph(sym, threshold)
+    sym, graph, used = discovered_graph(found.xi, config)
     write_exports(out, found.xi, graph)
     scaled = ""
     if config.normalise != "none":

@@ -64,9 +64,9 @@ def rollout_xi(env_name: str, env_args: dict, seed: int, states: int, repeats: i
     per state and intervened agent, ``horizon`` steps discounted by ``gamma``.
     ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
     generator = torch.Generator().manual_seed(seed)
-    start = sample_states(make_env(env_name, num_envs=states, seed=seed, **env_args), generator)
-    probe = make_env(env_name, **env_args)
-    N, A = probe.n_agents, probe.n_actions
+    source = make_env(env_name, num_envs=states, seed=seed, **env_args)
+    start = sample_states(source, generator)
+    N, A = source.n_agents, source.n_actions
     worlds = repeats * A
     per_state = worlds * A
     chunk = max(1, MAX_COPIES // per_state)

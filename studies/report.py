@@ -152,7 +152,7 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
             gain, phrase = "– (baseline 0)", f"{fmt(c['mean'])} against {fmt(c['baseline_mean'])} for {c['baseline']}"
         else:
             gain = f"{fmt(c['improvement_percent'])}%"
-            phrase = f"{fmt(c['improvement_percent'])}% over {c['baseline']}"
+            phrase = f"{gain} over {c['baseline']}"
         lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {fmt(c['probability_of_improvement'], 2)} |")
         said.append(phrase)
     return lines, said
