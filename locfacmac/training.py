@@ -308,7 +308,9 @@ def tensorboard_writer(out: Path, t_env: int) -> Any:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:
         return None
-    return SummaryWriter(str(out / "tensorboard"), purge_step=t_env or None)
+    # A resumed run drops the events a killed run wrote after its checkpoint; the row
+    # logged at the checkpoint's own step was kept in metrics.csv, so it stays too.
+    return SummaryWriter(str(out / "tensorboard"), purge_step=t_env + 1 if t_env else None)
 
 
 def write_board(board: Any, row: dict[str, Any]) -> None:

@@ -88,6 +88,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     subprocess.run([*argv, "--resume"], env=env, check=True, capture_output=True)
     whole = metrics_without_timing(tmp_path / "whole/metrics.csv")
     assert metrics_without_timing(tmp_path / "cut/metrics.csv") == whole
+    assert board_scalars(tmp_path / "cut", "return_mean") == csv_scalars(tmp_path / "cut", "return_mean")
     w = torch.load(tmp_path / "whole/final.pt", weights_only=True)["learner"]["policy"]
     c = torch.load(tmp_path / "cut/final.pt", weights_only=True)["learner"]["policy"]
     assert all(torch.equal(w[k], c[k]) for k in w)
@@ -114,6 +115,28 @@ def test_a_diverging_run_stops_with_exit_2_and_keeps_its_last_good_checkpoint(tm
     for weights in saved["learner"]["policy"].values():
         assert torch.isfinite(weights).all()
     assert not (tmp_path / "run/final.pt").exists()
+
+
+def board_scalars(out, tag):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(out / "tensorboard"), purge_orphaned_data=True).Reload()
+    return [(e.step, round(e.value, 4)) for e in events.Scalars(tag)]
+
+
+def csv_scalars(out, column):
+    return [(int(r["t_env"]), round(float(r[column]), 4)) for r in csv.DictReader(open(out / "metrics.csv"))]
+
+
+def test_tensorboard_events_match_metrics_csv_also_after_a_continued_run(tmp_path):
+    train_cli(tmp_path / "run")
+    first = csv_scalars(tmp_path / "run", "return_mean")
+    assert board_scalars(tmp_path / "run", "return_mean") == first
+    # the last row of the finished run sits at the step the continuation restarts from
+    train_cli(tmp_path / "run", "--resume", steps=900)
+    for column in ("return_mean", "test_return_mean", "critic_loss", "block_return_1"):
+        assert board_scalars(tmp_path / "run", column) == csv_scalars(tmp_path / "run", column)
+    assert csv_scalars(tmp_path / "run", "return_mean")[: len(first)] == first
 
 
 @pytest.mark.parametrize(
