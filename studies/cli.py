@@ -135,7 +135,7 @@ def build_parser() -> Parser:
     part.add_argument("--top", type=int, default=5, help="draw this many of the best candidates (default 5)")
     part.add_argument("--seed", type=int, default=0)
     part.add_argument("--out", required=True, help="output folder")
-    evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95% confidence interval",
+    evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95%% confidence interval",
                                    description="Run a trained policy greedily for --episodes episodes (side by "
                                    "side) and print the mean global return with a 95% confidence interval.")  # fmt: skip
     evaluate.add_argument(

@@ -1,24 +1,42 @@
 """The ``locfac`` command line: real help, working env commands, one-line errors with exit code 2."""
 
+import argparse
 import subprocess
 import sys
 
 import pytest
 from PIL import Image
 
-from studies.cli import main
+from studies.cli import build_parser, main
 
 
 def run(*args):
     return subprocess.run([sys.executable, "-m", "studies.cli", *args], capture_output=True, text=True)
 
 
-@pytest.mark.parametrize("command", ["envs", "discover", "partition", "train", "study"])
-def test_every_subcommand_has_help(command, capsys):
+def command_paths(parser, path=()):
+    """Every command and nested action of the parser, the top level included."""
+    yield list(path)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from command_paths(sub, (*path, name))
+
+
+@pytest.mark.parametrize("command", list(command_paths(build_parser())), ids=" ".join)
+def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as exit_:
-        main([command, "--help"])
+        main([*command, "--help"])
     assert exit_.value.code == 0
     assert len(capsys.readouterr().out) > 100
+
+
+def test_top_level_help_lists_every_command(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for command in ("envs", "train", "discover", "partition", "evaluate", "study"):
+        assert f"    {command}" in out
 
 
 @pytest.mark.parametrize(
