@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
@@ -400,8 +401,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "evaluate": run_evaluate, "study": run_study_command}  # fmt: skip
     try:
         commands[args.command](args)
+        sys.stdout.flush()  # inside the try: a closed pipe shows up here, not at exit
     except (InvalidInput, PartitionError) as error:
         fail(str(error))
+    except BrokenPipeError:
+        # The reader went away (`locfac envs list | head`): stop quietly, as Unix tools
+        # do, and keep the interpreter from reporting the same error at its own flush.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     return 0
 
 
