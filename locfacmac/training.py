@@ -171,6 +171,8 @@ def train(
             if state.t_env >= config.steps:
                 state.finished = True
             if state.t_env >= state.next_checkpoint or state.finished:
+                if board is not None:  # events up to the checkpoint must be on disk before it
+                    board.flush()
                 save_checkpoint(checkpoint_path, snapshot(run, state))
                 while state.next_checkpoint <= state.t_env:
                     state.next_checkpoint += config.checkpoint_interval

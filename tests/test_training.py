@@ -139,6 +139,27 @@ def test_tensorboard_events_match_metrics_csv_also_after_a_continued_run(tmp_pat
     assert csv_scalars(tmp_path / "run", "return_mean")[: len(first)] == first
 
 
+def test_a_run_killed_just_after_a_checkpoint_keeps_every_event_up_to_it(tmp_path):
+    # the worst moment for buffered events: the checkpoint is on disk, nothing after it ran
+    argv = ["train", *SMALL, "--alg", "qmix", "--steps", "900", "--num-envs", "8", "--quiet",
+            "--out", str(tmp_path / "run"), *QUICK, "--set", "checkpoint_interval=450"]  # fmt: skip
+    die_after_first_save = (
+        "import os, sys, locfacmac.training as T\n"
+        "save = T.save_checkpoint\n"
+        "def save_then_die(*a, **k):\n    save(*a, **k); os._exit(9)\n"
+        "T.save_checkpoint = save_then_die\n"
+        "from studies.cli import main\n"
+        "main(sys.argv[1:])\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    killed = subprocess.run([sys.executable, "-c", die_after_first_save, *argv], env=env, capture_output=True)
+    assert killed.returncode == 9 and not (tmp_path / "run/final.pt").exists()
+    main([*argv, "--resume"])
+    assert len(csv_scalars(tmp_path / "run", "return_mean")) >= 6
+    for column in ("return_mean", "critic_loss"):
+        assert board_scalars(tmp_path / "run", column) == csv_scalars(tmp_path / "run", column)
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
