@@ -26,6 +26,16 @@ def format_value(value: Any) -> str:
     return str(value)
 
 
+def parse_value(text: str) -> int | float | None:
+    """The inverse of :func:`format_value` (to its 9 significant digits)."""
+    if not text:
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
 class MetricsLog:
     def __init__(self, path: str | Path, columns: Sequence[str]) -> None:
         self.path = Path(path)
@@ -42,6 +52,11 @@ class MetricsLog:
             lines += old[1 : keep_rows + 1]
         write_text(self.path, "\n".join(lines) + "\n")
         self.rows = keep_rows
+
+    def read(self) -> list[dict[str, int | float | None]]:
+        """The rows written so far, as numbers (``None`` where a cell is empty)."""
+        lines = self.path.read_text().splitlines()[1:]
+        return [{c: parse_value(v) for c, v in zip(self.columns, line.split(","), strict=True)} for line in lines]
 
     def append(self, row: Mapping[str, Any]) -> None:
         line = ",".join(format_value(row.get(c)) for c in self.columns)

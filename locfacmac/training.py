@@ -12,6 +12,7 @@ checkpoints are only taken between iterations.
 from __future__ import annotations
 
 import dataclasses
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -136,7 +137,7 @@ def train(
         log.start()
         write_text(out / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
         reset_window(state)
-    board = tensorboard_writer(out, state.t_env)
+    board = tensorboard_writer(out, log.read())
     actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
     started = time.perf_counter() - state.wall_s
     bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
@@ -171,7 +172,7 @@ def train(
             if state.t_env >= config.steps:
                 state.finished = True
             if state.t_env >= state.next_checkpoint or state.finished:
-                if board is not None:  # events up to the checkpoint must be on disk before it
+                if board is not None:  # a crashed run's events then show it up to its checkpoint
                     board.flush()
                 save_checkpoint(checkpoint_path, snapshot(run, state))
                 while state.next_checkpoint <= state.t_env:
@@ -304,15 +305,23 @@ def _last_test_return(path: Path) -> float:
     return float(value) if value else float("nan")
 
 
-def tensorboard_writer(out: Path, t_env: int) -> Any:
-    """TensorBoard events beside metrics.csv when tensorboard is installed (optional)."""
+def tensorboard_writer(out: Path, kept: list[dict[str, Any]]) -> Any:
+    """TensorBoard events beside metrics.csv when tensorboard is installed (optional).
+
+    A resumed run writes its events afresh from the rows metrics.csv kept.  TensorBoard's
+    own purge-by-step relies on the order of event files, which is their creation time in
+    whole seconds, so a run restarted within a second of being killed could keep the
+    killed run's later events.
+    """
     try:
         from torch.utils.tensorboard import SummaryWriter
     except ImportError:
         return None
-    # A resumed run drops the events a killed run wrote after its checkpoint; the row
-    # logged at the checkpoint's own step was kept in metrics.csv, so it stays too.
-    return SummaryWriter(str(out / "tensorboard"), purge_step=t_env + 1 if t_env else None)
+    shutil.rmtree(out / "tensorboard", ignore_errors=True)
+    board = SummaryWriter(str(out / "tensorboard"))
+    for row in kept:
+        write_board(board, row)
+    return board
 
 
 def write_board(board: Any, row: dict[str, Any]) -> None:
