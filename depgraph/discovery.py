@@ -201,7 +201,6 @@ def pair_inputs(batch: EpisodeBatch, inputs: Tensor, last_action: bool) -> Tenso
 
 
 @torch.no_grad()
-@torch.no_grad()
 def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Steps, inputs: Tensor,
                  policy: str = "greedy", last_action: bool = True) -> Tensor:  # fmt: skip
     """``y [P, V]``: agent i's local reward plus the discounted target q_i^j at the next
