@@ -33,7 +33,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[50, 200, 500])
     args = parser.parse_args()
-    print(f"{'N':>5}" + "".join(f"{name:>15}" for name in PROPOSERS) + f"{'all together':>15}{'sparse hops':>15}")
+    print(
+        f"{'N':>5}"
+        + "".join(f"{name:>15}" for name in PROPOSERS)
+        + f"{'all together':>15}{'sparse hops':>15}"
+    )
     for n in args.sizes:
         a = planted(n)
         times = []

@@ -158,9 +158,13 @@ class DiscoverConfig:
                 f"discover: epsilon_finish must be a number in [0, 1], got {self.epsilon_finish!r}"
             )
         if not is_real(self.reward_reserve) or not 0 <= self.reward_reserve < 1:
-            raise InvalidInput(f"discover: reward_reserve must be a share in [0, 1), got {self.reward_reserve!r}")
+            raise InvalidInput(
+                f"discover: reward_reserve must be a share in [0, 1), got {self.reward_reserve!r}"
+            )
         if self.normalise not in NORMALISE:
-            raise InvalidInput(f"discover: normalise must be one of {', '.join(NORMALISE)}, got {self.normalise!r}")
+            raise InvalidInput(
+                f"discover: normalise must be one of {', '.join(NORMALISE)}, got {self.normalise!r}"
+            )
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.epsilon_anneal_steps is not None:

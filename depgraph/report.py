@@ -68,7 +68,10 @@ def write_discovery(out: str | Path, config: DiscoverConfig, found: Discovery, t
         write_npy(out / "xi_raw.npy", found.raw)
         scaled = f", {config.normalise}-normalised"
     draw_heatmap(
-        found.xi, truth, out / "xi_heatmap.png", f"{config.env}: xi ({config.mode}, {found.env_steps} steps{scaled})"
+        found.xi,
+        truth,
+        out / "xi_heatmap.png",
+        f"{config.env}: xi ({config.mode}, {found.env_steps} steps{scaled})",
     )
     draw_graph(
         graph, out / "graph.png", f"{config.env}: discovered graph ({graph.number_of_edges()} edges)", groups

@@ -20,7 +20,9 @@ def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> fl
     return start + fraction * (finish - start)
 
 
-def exploration_draws(shape: torch.Size, n_actions: int, generator: torch.Generator | None) -> tuple[Tensor, Tensor]:
+def exploration_draws(
+    shape: torch.Size, n_actions: int, generator: torch.Generator | None
+) -> tuple[Tensor, Tensor]:
     """The two draws of epsilon-greedy play, in the actor's order: the uniforms that decide
     who explores (``u < epsilon``) and the random actions they take.  At epsilon 1 every
     action is the random one, so uniform play can skip the net and stay draw-for-draw equal."""

@@ -185,7 +185,11 @@ class EpisodeBuffer:
         s.mask[:n] = (torch.arange(s.mask.shape[1])[None, :] < lengths[:, None]).float()
         self.cursor, self.count = saved["cursor"], n
         if "age" in saved:
-            self.age, self.rewarding, self.inserted = saved["age"].clone(), saved["rewarding"].clone(), saved["inserted"]
+            self.age, self.rewarding, self.inserted = (
+                saved["age"].clone(),
+                saved["rewarding"].clone(),
+                saved["inserted"],
+            )
 
     def _rows(self, lengths: Tensor) -> tuple[Tensor, Tensor]:
         """Flat rows of the held slots' observations (t <= length) and steps (t < length)."""

@@ -28,7 +28,9 @@ def config_from_overrides(cls: type[C], overrides: Mapping[str, Any], owner: str
         raise InvalidInput(f"{owner}: unknown setting {unknown[0]!r}; valid settings are {', '.join(names)}")
     # ``--set graph=true`` parses as JSON true; to a text field it is the word the user typed
     text_fields = {f.name for f in dataclasses.fields(cls) if f.type in ("str", "str | None")}
-    overrides = {k: (str(v).lower() if isinstance(v, bool) and k in text_fields else v) for k, v in overrides.items()}
+    overrides = {
+        k: (str(v).lower() if isinstance(v, bool) and k in text_fields else v) for k, v in overrides.items()
+    }
     config = cls(**overrides)
     config.validate()
     return config

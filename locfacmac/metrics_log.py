@@ -56,7 +56,9 @@ class MetricsLog:
     def read(self) -> list[dict[str, int | float | None]]:
         """The rows written so far, as numbers (``None`` where a cell is empty)."""
         lines = self.path.read_text().splitlines()[1:]
-        return [{c: parse_value(v) for c, v in zip(self.columns, line.split(","), strict=True)} for line in lines]
+        return [
+            {c: parse_value(v) for c, v in zip(self.columns, line.split(","), strict=True)} for line in lines
+        ]
 
     def append(self, row: Mapping[str, Any]) -> None:
         line = ",".join(format_value(row.get(c)) for c in self.columns)

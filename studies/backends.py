@@ -64,7 +64,9 @@ def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: 
     context = multiprocessing.get_context("spawn")
     queue, breaks = list(cells), {c.path: 0 for c in cells}
     while queue:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=exit_with_parent) as pool:
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=context, initializer=exit_with_parent
+        ) as pool:
             pending = {pool.submit(work, *cell_args(study_dir, c, episodes, eval_seed)): c for c in queue}
             queue = []
             try:
@@ -125,7 +127,11 @@ def run_ray(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: in
     marker.write_text(token)
     started_here = not ray.is_initialized()
     if started_here:
-        options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        options: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         if address:
             ray.init(address=address, **options)
         else:

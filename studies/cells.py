@@ -76,7 +76,7 @@ def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list
     named = [(f"top{r}", p) for r, p in enumerate(candidates[: study.partitions.top])]
     for spec in study.partitions.fixed:
         if isinstance(spec, dict):
-            (label, value), = spec.items()
+            ((label, value),) = spec.items()
             named.append((label, Partition(value, env.n_agents) if isinstance(value, list)
                           else resolve_partition(value, env)))  # fmt: skip
         else:

@@ -35,7 +35,9 @@ def ordering(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str, 
     a, b = best_of(table, better), best_of(table, worse)
     if a is None or b is None:
         return None
-    p = probability_of_improvement([final_scores(rows, env, a["variant"])], [final_scores(rows, env, b["variant"])])
+    p = probability_of_improvement(
+        [final_scores(rows, env, a["variant"])], [final_scores(rows, env, b["variant"])]
+    )
     separated = a["final_ci_low"] > b["final_ci_high"] or b["final_ci_low"] > a["final_ci_high"]
     evidence = (f"{a['variant']} {fmt(a['final_mean'])} against {b['variant']} {fmt(b['final_mean'])}; "
                 f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}")  # fmt: skip
@@ -53,7 +55,11 @@ def blocks_ladder(table: list[dict[str, Any]], env: str, alg: str, one_block: st
         return None
     counts = sorted(best)
     means = [best[n]["final_mean"] for n in counts]
-    rho = float(stats.spearmanr(counts, means).statistic) if len(counts) > 2 else float(np.sign(means[1] - means[0]))
+    rho = (
+        float(stats.spearmanr(counts, means).statistic)
+        if len(counts) > 2
+        else float(np.sign(means[1] - means[0]))
+    )
     points = ", ".join(f"{n} block{'s' if n != 1 else ''} {fmt(best[n]['final_mean'])} ({best[n]['variant']})"
                        for n in counts)  # fmt: skip
     return {"env": env, "claim": f"more blocks is better for {NAMES[alg]}",

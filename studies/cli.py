@@ -105,9 +105,14 @@ def build_parser() -> Parser:
         "Writes xi, the thresholded graph in several formats, a heatmap and discovery.json into --out.",
     )  # fmt: skip
     add_env_options(discover)
-    discover.add_argument("--steps", type=int,
-                          help="env steps of training (default 40000; hallway 400000, see depgraph.discovery)")
-    discover.add_argument("--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)")
+    discover.add_argument(
+        "--steps",
+        type=int,
+        help="env steps of training (default 40000; hallway 400000, see depgraph.discovery)",
+    )
+    discover.add_argument(
+        "--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)"
+    )
     discover.add_argument("--mode", default="batched", choices=["batched", "sequential", "rollout"],
                           help="all pair critics in one network (default), one pair at a time as Algorithm 2, "
                           "or rollout: the same xi measured on the simulator by counterfactual rollouts, no "
@@ -171,8 +176,11 @@ def add_study_parser(commands: Any) -> None:
                        help="replace a study field, e.g. --set steps=100000 --set seeds=[0,1,2], or one field "
                        "of a section, e.g. --set partitions.top=1 --set train.num_envs=16 (VALUE is JSON; "
                        "repeatable)")  # fmt: skip
-    study.add_argument("--copy-report", metavar="DIR",
-                       help="also copy report.md, the figures it shows and the tables to DIR (no checkpoints)")
+    study.add_argument(
+        "--copy-report",
+        metavar="DIR",
+        help="also copy report.md, the figures it shows and the tables to DIR (no checkpoints)",
+    )
     study.add_argument("--quiet", action="store_true", help="no progress bar")
 
 

@@ -44,7 +44,11 @@ def write_partitions(affinity: np.ndarray, hops: nx.Graph, out: str | Path, kapp
     """Propose, score and rank candidates; write ``partitions.json`` (best first) and figures."""
     candidates = propose(affinity, methods, kappa, k_range, max_block_size, seed, hop_graph=hops)
     out = Path(out)
-    payload = {"n_agents": int(affinity.shape[0]), "kappa": kappa, "candidates": [c.to_dict() for c in candidates]}
+    payload = {
+        "n_agents": int(affinity.shape[0]),
+        "kappa": kappa,
+        "candidates": [c.to_dict() for c in candidates],
+    }
     write_text(out / "partitions.json", json.dumps(payload, indent=1))
     for rank, candidate in enumerate(candidates[:top]):
         draw_candidate(affinity, candidate, out / f"candidate_{rank}.png",

@@ -57,7 +57,9 @@ def prepare_study_dir(study: StudyConfig, out: Path) -> None:
     if saved.is_file():
         before = study_from_mapping(yaml.safe_load(saved.read_text()), str(saved))
         if before != study:
-            raise InvalidInput(f"{out} holds a different study (see {saved}); choose another --out to run this one")
+            raise InvalidInput(
+                f"{out} holds a different study (see {saved}); choose another --out to run this one"
+            )
         return
     if out.is_dir() and any(out.iterdir()):
         raise InvalidInput(f"--out {out} is not empty and holds no study.yaml; choose another --out")
@@ -142,7 +144,9 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
     pending = [c for c in cells if not is_done(out / c.path)]
     skipped = len(cells) - len(pending)
     failed = 0
-    bar = progress_bar(sum(c.config.steps for c in pending), f"study {study.name}", show_progress, unit="step")
+    bar = progress_bar(
+        sum(c.config.steps for c in pending), f"study {study.name}", show_progress, unit="step"
+    )
     finished: set[str] = set()
 
     def tick() -> None:
@@ -156,7 +160,9 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
         bar.update(max(steps - bar.n, 0))
         shown = {"cells": f"{len(finished)}/{len(pending)}", "failed": failed}
         if latest is not None:
-            shown["running"] = f"{latest[0].variant} seed {latest[0].seed} test {float(latest[1]['test_return_mean'] or 'nan'):.3g}"
+            shown["running"] = (
+                f"{latest[0].variant} seed {latest[0].seed} test {float(latest[1]['test_return_mean'] or 'nan'):.3g}"
+            )
         bar.set_postfix(**shown)
 
     ev = study.evaluation
@@ -191,4 +197,3 @@ def cells_table(cells: list[Cell]) -> str:
         writer.writerow([c.path, c.env, c.alg, c.partition, c.kappa, c.seed, c.config.steps,
                          json.dumps([list(b) for b in c.blocks])])  # fmt: skip
     return buffer.getvalue()
-

@@ -149,11 +149,16 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
     for c in found:
         # a baseline that scored 0 has no percentage to improve on: give the two means instead
         if math.isnan(c["improvement_percent"]):
-            gain, phrase = "– (baseline 0)", f"{fmt(c['mean'])} against {fmt(c['baseline_mean'])} for {c['baseline']}"
+            gain, phrase = (
+                "– (baseline 0)",
+                f"{fmt(c['mean'])} against {fmt(c['baseline_mean'])} for {c['baseline']}",
+            )
         else:
             gain = f"{fmt(c['improvement_percent'])}%"
             phrase = f"{gain} over {c['baseline']}"
-        lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {fmt(c['probability_of_improvement'], 2)} |")
+        lines.append(
+            f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {fmt(c['probability_of_improvement'], 2)} |"
+        )
         said.append(phrase)
     return lines, said
 
@@ -265,8 +270,17 @@ def copy_report(out: Path, dest: Path) -> Path:
     (without the run directories' checkpoints), e.g. to commit under ``results/``."""
     report = (out / "report.md").read_text()
     linked = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    names = ["report.md", "report.html", "study.yaml", "results.csv", "aggregates.csv", "comparisons.csv", "claims.csv",
-             "marl_eval.json", "cells.csv"]
+    names = [
+        "report.md",
+        "report.html",
+        "study.yaml",
+        "results.csv",
+        "aggregates.csv",
+        "comparisons.csv",
+        "claims.csv",
+        "marl_eval.json",
+        "cells.csv",
+    ]
     for name in names + linked + [p.with_suffix(".svg").as_posix() for p in map(Path, linked)]:
         source = out / name
         if source.is_file():

@@ -56,7 +56,10 @@ def read_curve(cell_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     if not path.is_file():
         return np.zeros(0), np.zeros(0)
     rows = [r for r in csv.DictReader(path.open()) if r.get("test_return_mean")]
-    return (np.array([float(r["t_env"]) for r in rows]), np.array([float(r["test_return_mean"]) for r in rows]))
+    return (
+        np.array([float(r["t_env"]) for r in rows]),
+        np.array([float(r["test_return_mean"]) for r in rows]),
+    )
 
 
 def curve_auc(t: np.ndarray, y: np.ndarray) -> float:
@@ -183,7 +186,10 @@ def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[
             continue
         result = read_result(out / cell.path) or {}
         t, y = read_curve(out / cell.path)
-        run = {f"step_{k}": {"step_count": int(tk), "return": [float(yk)]} for k, (tk, yk) in enumerate(zip(t, y))}
+        run = {
+            f"step_{k}": {"step_count": int(tk), "return": [float(yk)]}
+            for k, (tk, yk) in enumerate(zip(t, y))
+        }
         run["absolute_metrics"] = {"return": result.get("final_returns", [])}
         task = data.setdefault(cell.config.env, {}).setdefault(cell.env, {})
         task.setdefault(cell.variant, {})[f"seed_{cell.seed}"] = run

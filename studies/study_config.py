@@ -33,7 +33,12 @@ from studies.presets import PRESETS, preset_names
 
 # Fields a study owns per cell; setting them in ``train`` would break the grid.
 CELL_FIELDS = ("env", "env_args", "alg", "partition", "graph", "kappa", "seed", "steps")
-SECTIONS = ("discovery", "partitions", "evaluation", "train")  # the mappings ``--set SECTION.FIELD`` reaches into
+SECTIONS = (
+    "discovery",
+    "partitions",
+    "evaluation",
+    "train",
+)  # the mappings ``--set SECTION.FIELD`` reaches into
 GRAPHS = ("discovered", "true")
 
 
@@ -93,7 +98,7 @@ class PartitionSettings:
             raise InvalidInput(f"study partitions: top must be a count >= 0, got {self.top!r}")
         for spec in self.fixed:
             if isinstance(spec, dict):
-                (label, value), = spec.items() if len(spec) == 1 else ((None, None),)
+                ((label, value),) = spec.items() if len(spec) == 1 else ((None, None),)
                 if not is_label(label) or not isinstance(value, (list, str)):
                     raise InvalidInput(f"study partitions: a partition of your own is {{label: [[agents], ...]}} "
                                        f"or {{label: SPEC}} with a label of letters, digits, - and _; got {spec!r}")  # fmt: skip
@@ -103,7 +108,9 @@ class PartitionSettings:
         if self.max_block_size is not None:
             positive_int("study partitions", "max_block_size", self.max_block_size)
         if self.graph not in GRAPHS:
-            raise InvalidInput(f"study partitions: graph must be one of {', '.join(GRAPHS)}, got {self.graph!r}")
+            raise InvalidInput(
+                f"study partitions: graph must be one of {', '.join(GRAPHS)}, got {self.graph!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -147,7 +154,9 @@ class StudyConfig:
         for seed in self.seeds:
             if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
                 raise InvalidInput(f"study: seeds must be integers >= 0, got {seed!r}")
-        if not self.kappas or any(isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in self.kappas):
+        if not self.kappas or any(
+            isinstance(k, bool) or not isinstance(k, int) or k < 0 for k in self.kappas
+        ):
             raise InvalidInput(f"study: kappas must be integers >= 0, got {list(self.kappas)}")
         positive_int("study", "steps", self.steps)
         check_train_overrides(self.train, "study")
@@ -183,7 +192,9 @@ def check_train_overrides(overrides: dict[str, Any], owner: str) -> None:
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     for key in overrides:
         if key in CELL_FIELDS:
-            raise InvalidInput(f"{owner}: train.{key} is set per cell by the study; use the study's own fields")
+            raise InvalidInput(
+                f"{owner}: train.{key} is set per cell by the study; use the study's own fields"
+            )
         if key not in names:
             raise InvalidInput(f"{owner}: unknown train setting {key!r}")
 
@@ -193,7 +204,11 @@ def study_from_mapping(data: dict[str, Any], owner: str = "study") -> StudyConfi
     if not isinstance(data, dict):
         raise InvalidInput(f"{owner}: expected a mapping of study fields")
     data = dict(data)
-    sections = {"discovery": DiscoverySettings, "partitions": PartitionSettings, "evaluation": EvaluationSettings}
+    sections = {
+        "discovery": DiscoverySettings,
+        "partitions": PartitionSettings,
+        "evaluation": EvaluationSettings,
+    }
     for key, cls in sections.items():
         if key in data:
             if not isinstance(data[key], dict):
@@ -217,7 +232,9 @@ def study_from_mapping(data: dict[str, Any], owner: str = "study") -> StudyConfi
                 raise InvalidInput(f"{owner}: {key} must be a list")
             data[key] = tuple(data[key])
     if "train" in data:
-        data["train"] = {**StudyConfig().train, **data["train"]} if isinstance(data["train"], dict) else data["train"]
+        data["train"] = (
+            {**StudyConfig().train, **data["train"]} if isinstance(data["train"], dict) else data["train"]
+        )
     return config_from_overrides(StudyConfig, data, owner)
 
 
@@ -254,7 +271,9 @@ def with_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str,
             data[key] = value
             continue
         if section not in SECTIONS or not name or "." in name:
-            raise InvalidInput(f"--set {key}: a dotted setting is SECTION.FIELD with SECTION one of {', '.join(SECTIONS)}")
+            raise InvalidInput(
+                f"--set {key}: a dotted setting is SECTION.FIELD with SECTION one of {', '.join(SECTIONS)}"
+            )
         current = data.get(section, {})
         if not isinstance(current, dict):
             raise InvalidInput(f"--set {key}: {section} must be a mapping")

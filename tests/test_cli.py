@@ -52,10 +52,19 @@ def test_top_level_help_lists_every_command(capsys):
     ("args", "message"),
     [
         (["study", "--out", "x"], "one of the arguments --preset --config is required"),
-        (["study", "--preset", "nope", "--out", "x"], "unknown preset 'nope'; presets are ablation-hallway, bcn"),
-        (["study", "--preset", "quick", "--out", "x", "--backend", "slurm"], "--backend must be one of local, ray"),
+        (
+            ["study", "--preset", "nope", "--out", "x"],
+            "unknown preset 'nope'; presets are ablation-hallway, bcn",
+        ),
+        (
+            ["study", "--preset", "quick", "--out", "x", "--backend", "slurm"],
+            "--backend must be one of local, ray",
+        ),
         (["study", "--preset", "quick", "--out", "x", "--address", "a:1"], "--address joins a Ray cluster"),
-        (["study", "--preset", "quick", "--out", "x", "--set", "seeds=[]"], "seeds must be distinct and at least one"),
+        (
+            ["study", "--preset", "quick", "--out", "x", "--set", "seeds=[]"],
+            "seeds must be distinct and at least one",
+        ),
     ],
 )
 def test_study_bad_input_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, args, message):

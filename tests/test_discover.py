@@ -29,7 +29,11 @@ def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_find
     assert "f1 1.00" in capsys.readouterr().out
     # the hallway's discovery defaults: uniform play, a reward reserve, rows scaled to one another
     settings = summary["settings"]
-    assert (settings["pair_policy"], settings["reward_reserve"], settings["normalise"]) == ("uniform", 0.5, "row")
+    assert (settings["pair_policy"], settings["reward_reserve"], settings["normalise"]) == (
+        "uniform",
+        0.5,
+        "row",
+    )
     assert (settings["steps"], settings["num_envs"]) == (8000, 4)  # given on the command line, so kept
     raw = np.load(tmp_path / "xi_raw.npy")
     assert np.allclose(xi, raw / raw.max(1, keepdims=True))
@@ -39,7 +43,12 @@ def test_discovery_defaults_come_from_the_env_beneath_what_the_caller_gives():
     from depgraph.discovery import discover_config
 
     hallway = discover_config({"env": "hallway"})
-    assert (hallway.steps, hallway.num_envs, hallway.normalise, hallway.reward_reserve) == (400_000, 64, "row", 0.5)
+    assert (hallway.steps, hallway.num_envs, hallway.normalise, hallway.reward_reserve) == (
+        400_000,
+        64,
+        "row",
+        0.5,
+    )
     bcn = discover_config({"env": "bcn", "steps": 1000})
     assert (bcn.steps, bcn.num_envs, bcn.normalise, bcn.reward_reserve, bcn.pair_policy) == (1000, 8, "none", 0.0,
                                                                                               "greedy")  # fmt: skip

@@ -128,7 +128,9 @@ def test_restored_copies_continue_exactly_as_their_originals(name):
 
 def test_a_snapshot_of_another_size_is_rejected():
     env = make_env("hallway", num_envs=2, seed=0)
-    with pytest.raises(InvalidInput, match="a snapshot of \\[3\\] copies .* does not fit this env of 2 copies"):
+    with pytest.raises(
+        InvalidInput, match="a snapshot of \\[3\\] copies .* does not fit this env of 2 copies"
+    ):
         env.restore(make_env("hallway", num_envs=3, seed=0).snapshot())
 
 

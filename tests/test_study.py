@@ -162,7 +162,10 @@ def test_the_ray_backend_gives_the_local_backends_results(finished, tmp_path):
         ({"envs": [{"name": "maze"}]}, "study: unknown env 'maze'"),
         ({"colour": "red"}, "unknown setting 'colour'"),
         ({"train": {"critic_lr": -1}}, "train: critic_lr must be a positive number, got -1"),
-        ({"envs": ["bcn"], "partitions": {"fixed": ["groups"]}}, "partition 'groups': bcn has no reward groups"),
+        (
+            {"envs": ["bcn"], "partitions": {"fixed": ["groups"]}},
+            "partition 'groups': bcn has no reward groups",
+        ),
         ({"envs": [{"name": "hallway", "args": {"chain_length": 0}}]}, "hallway: chain_length"),
     ],
 )
@@ -207,7 +210,9 @@ def test_dotted_settings_replace_one_field_of_a_section(capsys, tmp_path):
     from studies.study_config import load_study
 
     # graph=true is JSON true: a text field takes it as the word typed
-    settings = parse_pairs(["partitions.top=1", "partitions.graph=true", "train.num_envs=16", "steps=1000"], "--set")
+    settings = parse_pairs(
+        ["partitions.top=1", "partitions.graph=true", "train.num_envs=16", "steps=1000"], "--set"
+    )
     study = load_study(preset="hallway", overrides=settings)
     assert (study.partitions.top, study.partitions.fixed, study.partitions.graph) == (1, ("groups",), "true")
     assert study.train == {"threads": 1, "num_envs": 16} and study.steps == 1000

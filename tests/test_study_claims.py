@@ -12,7 +12,9 @@ def row(alg, partition, seed, final, n_blocks):
 
 def grid(scores):
     """Rows for ``{(alg, partition, n_blocks): [final per seed]}``."""
-    return [row(alg, part, s, v, k) for (alg, part, k), values in scores.items() for s, v in enumerate(values)]
+    return [
+        row(alg, part, s, v, k) for (alg, part, k), values in scores.items() for s, v in enumerate(values)
+    ]
 
 
 def claims_of(scores):
@@ -38,7 +40,9 @@ def test_more_blocks_takes_the_best_variant_at_each_block_count():
                        ("lomaq", "singletons", 6): [1.0], ("lomaq", "halves", 2): [3.0], ("qmix", "single", 1): [2.0]})  # fmt: skip
     loc = found["more blocks is better for Loc-FACMAC"]
     assert loc["holds"] is True
-    assert "1 block 2 (facmac), 2 blocks 4 (locfacmac[halves]), 3 blocks 6 (locfacmac[pairs])" in loc["evidence"]
+    assert (
+        "1 block 2 (facmac), 2 blocks 4 (locfacmac[halves]), 3 blocks 6 (locfacmac[pairs])" in loc["evidence"]
+    )
     assert loc["evidence"].endswith("Spearman 1")
     lomaq = found["more blocks is better for LOMAQ"]
     assert lomaq["holds"] is False and "6 blocks 1 (lomaq[singletons])" in lomaq["evidence"]

@@ -77,8 +77,15 @@ def test_baselines_get_one_cell_per_seed_and_locfacmac_one_per_partition_and_kap
 def test_a_partitions_json_candidate_is_a_fixed_reference_too(tmp_path):
     import json
 
-    (tmp_path / "partitions.json").write_text(json.dumps(
-        {"n_agents": 4, "kappa": 1, "candidates": [{"blocks": [[0, 1, 2], [3]]}, {"blocks": [[0], [1, 2, 3]]}]}))
+    (tmp_path / "partitions.json").write_text(
+        json.dumps(
+            {
+                "n_agents": 4,
+                "kappa": 1,
+                "candidates": [{"blocks": [[0, 1, 2], [3]]}, {"blocks": [[0], [1, 2, 3]]}],
+            }
+        )
+    )
     spec = f"{tmp_path}/partitions.json#1"
     study = study_from_mapping({"envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
                                 "algorithms": ["lomaq"], "seeds": [0], "discovery": {"enabled": False},
