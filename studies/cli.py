@@ -403,6 +403,12 @@ def check_positive(flag: str, value: int) -> int:
     return value
 
 
+INTERRUPT_HINTS = {
+    "train": "the same command with --resume continues from the last checkpoint in --out (or starts over)",
+    "study": "the same command again skips the finished cells and resumes the others",
+}
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     commands = {"envs": run_envs, "train": run_train, "discover": run_discover, "partition": run_partition,
@@ -412,6 +418,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.flush()  # inside the try: a closed pipe shows up here, not at exit
     except (InvalidInput, PartitionError) as error:
         fail(str(error))
+    except KeyboardInterrupt:
+        print(f"interrupted: {INTERRUPT_HINTS.get(args.command, 'nothing more was written')}", file=sys.stderr)
+        return 130  # 128 + SIGINT, as shells report it
     except BrokenPipeError:
         # The reader went away (`locfac envs list | head`): stop quietly, as Unix tools
         # do, and keep the interpreter from reporting the same error at its own flush.

@@ -94,6 +94,24 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     assert all(torch.equal(w[k], c[k]) for k in w)
 
 
+def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path):
+    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "qmix", "--steps", "100000",
+            "--num-envs", "8", "--quiet", "--out", str(tmp_path / "run"), *QUICK]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (tmp_path / "run/checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    err = proc.stderr.read().strip()
+    assert proc.wait() == 130
+    assert err.startswith("interrupted: the same command with --resume") and len(err.splitlines()) == 1
+    at = load_checkpoint(tmp_path / "run/checkpoint.pt")["progress"]["t_env"]
+    main(["train", *SMALL, "--alg", "qmix", "--steps", str(at + 300), "--num-envs", "8", "--quiet",
+          "--out", str(tmp_path / "run"), *QUICK, "--resume"])  # fmt: skip
+    assert (tmp_path / "run/final.pt").exists()
+
+
 def test_resume_of_a_finished_run_changes_nothing_and_other_settings_are_refused(tmp_path, capsys):
     train_cli(tmp_path / "run")
     before = (tmp_path / "run/metrics.csv").read_text()
