@@ -419,7 +419,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (InvalidInput, PartitionError) as error:
         fail(str(error))
     except KeyboardInterrupt:
-        print(f"interrupted: {INTERRUPT_HINTS.get(args.command, 'nothing more was written')}", file=sys.stderr)
+        print(
+            f"interrupted: {INTERRUPT_HINTS.get(args.command, 'nothing more was written')}", file=sys.stderr
+        )
         return 130  # 128 + SIGINT, as shells report it
     except BrokenPipeError:
         # The reader went away (`locfac envs list | head`): stop quietly, as Unix tools
