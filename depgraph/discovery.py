@@ -227,7 +227,7 @@ def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Step
     return rewards + run.config.gamma * keep * nxt
 
 
-def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> Tensor:
+def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> tuple[Tensor, int]:
     """Collect ``config.steps`` env steps while training the learners and the critics of
     ``pairs``; returns their mean influence ``[P]`` over ``xi_batches`` replay batches,
     averaged over ``xi_checkpoints`` points of the second half of training (the critics'
@@ -287,7 +287,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
                 apply_gradients(loss, "the pair critic loss", optimiser, params, c.grad_norm_clip)
                 soft_update(target, critics, rate)
     total = total + mean_influence(run, critics, config.xi_batches, config.pair_last_action)
-    return total / (checks + 1)
+    return total / (checks + 1), t_env
 
 
 @torch.no_grad()
@@ -340,15 +340,12 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
             xi = rollout_xi(config.env, config.env_args, config.seed, config.rollout_states, config.rollout_repeats,
                             config.rollout_horizon, config.gamma, advance)  # fmt: skip
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
-    per_pair_runs = 1 if config.mode == "batched" else len(pairs)
-    total = config.steps * per_pair_runs
-    with progress_bar(total, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:
-        if config.mode == "batched":
-            values = train_pairs(config, pairs, config.seed, bar)
-        else:
-            values = torch.cat(
-                [train_pairs(config, pairs[p : p + 1], config.seed, bar) for p in range(len(pairs))]
-            )
+    runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
+    budget = config.steps * len(runs)
+    with progress_bar(budget, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:
+        results = [train_pairs(config, run_pairs, config.seed, bar) for run_pairs in runs]
+    values = torch.cat([v for v, _ in results])
+    taken = sum(t for _, t in results)  # whole batches of episodes: a little over the budget
     xi = np.zeros((n, n))
     xi[pairs[:, 0].numpy(), pairs[:, 1].numpy()] = values.numpy()
-    return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, total, xi)
+    return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken, xi)

@@ -91,7 +91,8 @@ def test_sequential_mode_trains_one_critic_per_pair_and_fills_xi():
     config = discover_config({"env": "hallway", "env_args": {"groups": [[0, 1], [2]], "chain_length": 2,
                               "episode_limit": 10}, "steps": 300, "num_envs": 4, "mode": "sequential"})  # fmt: skip
     found = discover(config, show_progress=False)
-    assert found.env_steps == 6 * 300  # one run per ordered pair
+    # one run per ordered pair, each collecting 4 episodes of at most 10 steps at a time until 300
+    assert 6 * 300 <= found.env_steps < 6 * (300 + 4 * 10)
     assert found.xi.shape == (3, 3) and np.all(np.diag(found.xi) == 0)
     off = found.xi[~np.eye(3, dtype=bool)]
     assert np.isfinite(off).all() and (off > 0).all()
