@@ -32,6 +32,29 @@ def metrics_without_timing(path):
     return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS} for row in rows]
 
 
+SUBPROCESS_ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+
+
+def start_until_checkpoint(argv, out, **popen):
+    """Start ``argv`` in its own process and return it once ``out/checkpoint.pt`` exists."""
+    proc = subprocess.Popen(argv, env=SUBPROCESS_ENV, stdout=subprocess.DEVNULL, **popen)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    return proc
+
+
+def board_scalars(out, tag):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(out / "tensorboard"), purge_orphaned_data=True).Reload()
+    return [(e.step, round(e.value, 4)) for e in events.Scalars(tag)]
+
+
+def csv_scalars(out, column):
+    return [(int(r["t_env"]), round(float(r[column]), 4)) for r in csv.DictReader(open(out / "metrics.csv"))]
+
+
 def run_error(capsys, argv):
     with pytest.raises(SystemExit) as exit_:
         main(argv)
@@ -74,18 +97,14 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     train_cli(tmp_path / "whole", steps=2400)
     argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "locfacmac", "--steps", "2400",
             "--num-envs", "8", "--quiet", "--out", str(tmp_path / "cut"), *QUICK]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while not (tmp_path / "cut/checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+    proc = start_until_checkpoint(argv, tmp_path / "cut", stderr=subprocess.DEVNULL)
     time.sleep(0.2)  # somewhere past the first checkpoint, not at a clean boundary
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert not (tmp_path / "cut/final.pt").exists(), "the run finished before it was killed; make it longer"
     killed_at = load_checkpoint(tmp_path / "cut/checkpoint.pt")["progress"]["t_env"]
     assert 0 < killed_at < 2400
-    subprocess.run([*argv, "--resume"], env=env, check=True, capture_output=True)
+    subprocess.run([*argv, "--resume"], env=SUBPROCESS_ENV, check=True, capture_output=True)
     whole = metrics_without_timing(tmp_path / "whole/metrics.csv")
     assert metrics_without_timing(tmp_path / "cut/metrics.csv") == whole
     assert board_scalars(tmp_path / "cut", "return_mean") == csv_scalars(tmp_path / "cut", "return_mean")
@@ -97,11 +116,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path):
     argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "qmix", "--steps", "100000",
             "--num-envs", "8", "--quiet", "--out", str(tmp_path / "run"), *QUICK]  # fmt: skip
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (tmp_path / "run/checkpoint.pt").exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
+    proc = start_until_checkpoint(argv, tmp_path / "run", stderr=subprocess.PIPE, text=True)
     proc.send_signal(signal.SIGINT)
     err = proc.stderr.read().strip()
     assert proc.wait() == 130
@@ -135,17 +150,6 @@ def test_a_diverging_run_stops_with_exit_2_and_keeps_its_last_good_checkpoint(tm
     assert not (tmp_path / "run/final.pt").exists()
 
 
-def board_scalars(out, tag):
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    events = EventAccumulator(str(out / "tensorboard"), purge_orphaned_data=True).Reload()
-    return [(e.step, round(e.value, 4)) for e in events.Scalars(tag)]
-
-
-def csv_scalars(out, column):
-    return [(int(r["t_env"]), round(float(r[column]), 4)) for r in csv.DictReader(open(out / "metrics.csv"))]
-
-
 def test_tensorboard_events_match_metrics_csv_also_after_a_continued_run(tmp_path):
     train_cli(tmp_path / "run")
     first = csv_scalars(tmp_path / "run", "return_mean")
@@ -169,8 +173,8 @@ def test_a_run_killed_just_after_a_checkpoint_keeps_every_event_up_to_it(tmp_pat
         "from studies.cli import main\n"
         "main(sys.argv[1:])\n"
     )
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    killed = subprocess.run([sys.executable, "-c", die_after_first_save, *argv], env=env, capture_output=True)
+    killed = subprocess.run([sys.executable, "-c", die_after_first_save, *argv], env=SUBPROCESS_ENV,
+                            capture_output=True)  # fmt: skip
     assert killed.returncode == 9 and not (tmp_path / "run/final.pt").exists()
     main([*argv, "--resume"])
     assert len(csv_scalars(tmp_path / "run", "return_mean")) >= 6
