@@ -21,7 +21,7 @@ import numpy as np
 from scipy.stats import spearmanr
 
 from depgraph.discovery import discover, discover_config
-from studies.cli import parse_pairs
+from groundwork.settings import parse_pairs
 
 SMALL_HALLWAY = {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30}
 

@@ -20,8 +20,8 @@ import numpy as np
 from depgraph.discovery import discover, discover_config
 from depgraph.graph import recovery
 from depgraph.report import discovered_graph
+from groundwork.settings import parse_pairs
 from locfacmac.envs import make_env
-from studies.cli import parse_pairs
 
 COLUMNS = ("precision", "recall", "f1", "roc_auc", "within_across", "wall_s")
 

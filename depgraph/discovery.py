@@ -24,13 +24,13 @@ from torch import Tensor
 
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
 from depgraph.rollouts import rollout_steps, rollout_xi
+from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
+from groundwork.errors import InvalidInput
+from groundwork.progress import progress_bar
 from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
-from locfacmac.configs import config_from_overrides, is_real, positive_float, positive_int
 from locfacmac.envs import make_env
-from locfacmac.errors import InvalidInput
 from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
-from locfacmac.progress import progress_bar
 from locfacmac.train_config import resolve_train_config
 from locfacmac.training import Run, build_run
 

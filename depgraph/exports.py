@@ -18,7 +18,7 @@ import networkx as nx
 import numpy as np
 import torch
 
-from locfacmac.files import atomic_path, write_text
+from groundwork.files import atomic_path, write_text
 from partitioning import PartitionError
 from partitioning.graph_io import graph_from_adjacency, read_graph
 

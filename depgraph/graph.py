@@ -24,6 +24,7 @@ import networkx as nx
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
+from groundwork.matrices import square_matrix
 from partitioning import PartitionError
 
 SYMMETRISE_RULES = ("max", "mean", "min")
@@ -32,9 +33,7 @@ FLOOR = 1e-12  # log10 of values at or below this is taken as log10(FLOOR)
 
 def check_xi(xi: np.ndarray, where: str = "xi") -> np.ndarray:
     """``xi`` as a float array, or an error naming what is wrong with it."""
-    a = np.asarray(xi, dtype=float)
-    if a.ndim != 2 or a.shape[0] != a.shape[1]:
-        raise PartitionError(f"{where}: a xi matrix must be square, got shape {list(a.shape)}")
+    a = square_matrix(xi, f"{where}: a xi matrix", PartitionError)
     if a.shape[0] < 2:
         raise PartitionError(f"{where}: a xi matrix needs at least 2 agents, got {a.shape[0]}")
     if not np.isfinite(a).all():

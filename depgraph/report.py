@@ -15,9 +15,9 @@ from matplotlib.patches import Rectangle
 from depgraph.discovery import DiscoverConfig, Discovery
 from depgraph.exports import write_exports, write_npy
 from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
+from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import new_figure
 from locfacmac.envs.tour import draw_graph
-from locfacmac.files import atomic_path, write_text
 
 
 def draw_heatmap(xi: np.ndarray, truth: nx.Graph, path: str | Path, title: str) -> Path:

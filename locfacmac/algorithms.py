@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from locfacmac.configs import lookup
+from groundwork.configs import lookup
 
 LEARNERS = ("value", "actor_critic")
 

@@ -7,8 +7,8 @@ from typing import Any
 
 import torch
 
-from locfacmac.errors import InvalidInput
-from locfacmac.files import atomic_path
+from groundwork.errors import InvalidInput
+from groundwork.files import atomic_path
 
 FORMAT = "locfacmac-checkpoint-1"
 

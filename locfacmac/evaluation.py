@@ -11,10 +11,10 @@ import numpy as np
 import torch
 from scipy import stats
 
+from groundwork.configs import config_from_overrides
 from locfacmac.acting import AgentActor
 from locfacmac.buffer import collect_episodes
 from locfacmac.checkpoint import load_checkpoint
-from locfacmac.configs import config_from_overrides
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
 from locfacmac.learners import TaskSpec, build_learner

@@ -7,33 +7,15 @@ duplicated or half-written rows.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from locfacmac.errors import InvalidInput
-from locfacmac.files import write_text
+from groundwork.errors import InvalidInput
+from groundwork.files import write_text
+from groundwork.tables import Value, format_value, read_rows
 
 TIMING_COLUMNS = ("wall_s", "env_steps_per_s")  # the columns that differ between identical runs
-
-
-def format_value(value: Any) -> str:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return ""
-    if isinstance(value, float):
-        return format(value, ".9g")
-    return str(value)
-
-
-def parse_value(text: str) -> int | float | None:
-    """The inverse of :func:`format_value` (to its 9 significant digits)."""
-    if not text:
-        return None
-    try:
-        return int(text)
-    except ValueError:
-        return float(text)
 
 
 class MetricsLog:
@@ -53,12 +35,9 @@ class MetricsLog:
         write_text(self.path, "\n".join(lines) + "\n")
         self.rows = keep_rows
 
-    def read(self) -> list[dict[str, int | float | None]]:
+    def read(self) -> list[dict[str, Value]]:
         """The rows written so far, as numbers (``None`` where a cell is empty)."""
-        lines = self.path.read_text().splitlines()[1:]
-        return [
-            {c: parse_value(v) for c, v in zip(self.columns, line.split(","), strict=True)} for line in lines
-        ]
+        return read_rows(self.path)
 
     def append(self, row: Mapping[str, Any]) -> None:
         line = ",".join(format_value(row.get(c)) for c in self.columns)

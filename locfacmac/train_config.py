@@ -14,10 +14,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from groundwork.configs import config_from_overrides, is_real, nonnegative_float, positive_float, positive_int
+from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
-from locfacmac.configs import config_from_overrides, is_real, nonnegative_float, positive_float, positive_int
 from locfacmac.envs.registry import env_config
-from locfacmac.errors import InvalidInput
 
 # epsilon anneal time, batch size (episodes) and critic/mixer learning rate per env
 PAPER_DEFAULTS: dict[str, dict[str, Any]] = {

@@ -21,17 +21,18 @@ from typing import Any
 import torch
 import yaml
 
+from groundwork.errors import InvalidInput, TrainingDiverged
+from groundwork.files import write_text
+from groundwork.progress import progress_bar
+from groundwork.tables import read_rows
 from locfacmac.acting import AgentActor, epsilon_at
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.checkpoint import load_checkpoint, save_checkpoint
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
-from locfacmac.errors import InvalidInput, TrainingDiverged
-from locfacmac.files import write_text
 from locfacmac.learners import Learner, TaskSpec, build_learner, learner_state, load_learner_state
 from locfacmac.metrics_log import MetricsLog
 from locfacmac.partition_spec import resolve_graph, resolve_partition
-from locfacmac.progress import progress_bar
 from locfacmac.train_config import TrainConfig
 from partitioning import Partition
 
@@ -292,17 +293,10 @@ def restore(run: Run, saved: dict[str, Any]) -> Progress:
 
 
 def result(out: Path, state: Progress) -> TrainResult:
-    last = _last_test_return(out / "metrics.csv")
-    return TrainResult(out, state.t_env, state.episodes, state.updates, last, state.wall_s)
-
-
-def _last_test_return(path: Path) -> float:
-    lines = path.read_text().splitlines()
-    if len(lines) < 2:
-        return float("nan")
-    header, last = lines[0].split(","), lines[-1].split(",")
-    value = last[header.index("test_return_mean")]
-    return float(value) if value else float("nan")
+    rows = read_rows(out / "metrics.csv")
+    last = rows[-1]["test_return_mean"] if rows else None
+    return TrainResult(out, state.t_env, state.episodes, state.updates,
+                       float("nan") if last is None else float(last), state.wall_s)  # fmt: skip
 
 
 def tensorboard_writer(out: Path, kept: list[dict[str, Any]]) -> Any:

@@ -17,6 +17,7 @@ from pathlib import Path
 import networkx as nx
 import numpy as np
 
+from groundwork.matrices import square_matrix
 from partitioning.errors import PartitionError
 from partitioning.partition import check_graph_nodes
 
@@ -63,9 +64,7 @@ def read_graph(path: str | Path, n_agents: int | None = None) -> nx.Graph:
 
 def graph_from_adjacency(matrix: np.ndarray, where: str = "adjacency") -> nx.Graph:
     """Nodes 0..N-1, an edge (i, j) weighted max(A_ij, A_ji) wherever that is nonzero."""
-    a = np.asarray(matrix, dtype=float)
-    if a.ndim != 2 or a.shape[0] != a.shape[1]:
-        raise PartitionError(f"{where}: an adjacency matrix must be square, got shape {list(a.shape)}")
+    a = square_matrix(matrix, f"{where}: an adjacency matrix", PartitionError)
     if not np.isfinite(a).all():
         raise PartitionError(f"{where}: the adjacency matrix holds NaN or infinite values")
     n = a.shape[0]
@@ -117,9 +116,7 @@ def read_matrix(path: str | Path) -> np.ndarray:
                 matrix = _matrix_rows([row for row in csv.reader(handle) if row])
     except Exception as error:  # parsers raise many types; the user needs the file and the reason
         raise PartitionError(f"{path}: cannot read matrix ({type(error).__name__}: {error})") from None
-    if matrix.ndim != 2 or matrix.shape[0] != matrix.shape[1]:
-        raise PartitionError(f"{path}: the matrix must be square, got shape {list(matrix.shape)}")
-    return matrix
+    return square_matrix(matrix, f"{path}: the matrix", PartitionError)
 
 
 def _matrix_rows(rows: list[list[str]]) -> np.ndarray:

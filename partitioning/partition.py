@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import networkx as nx
 
+from groundwork.cover import cover_problems
 from partitioning.errors import PartitionError
 
 
@@ -107,17 +108,6 @@ class Partition:
                 'a partition JSON is {"n_agents": N, "blocks": [[...], ...]} or a list of blocks'
             )
         return cls(data["blocks"], data.get("n_agents"))
-
-
-def cover_problems(blocks: Sequence[Sequence[int]], n: int) -> tuple[list[int], list[int], list[int]]:
-    """What keeps ``blocks`` from being a partition of ``0..n-1``: agents in more than one
-    block, agents outside ``0..n-1`` and agents in no block (each sorted)."""
-    members = [a for block in blocks for a in block]
-    seen: set[int] = set()
-    repeated = sorted({a for a in members if a in seen or seen.add(a)})
-    unknown = sorted({a for a in members if not 0 <= a < n})
-    missing = sorted(set(range(n)) - seen)
-    return repeated, unknown, missing
 
 
 def check_kappa(kappa: int) -> int:

@@ -18,21 +18,22 @@ from scipy.cluster.hierarchy import fcluster, linkage
 from scipy.spatial.distance import squareform
 from sklearn.cluster import SpectralClustering
 
+from groundwork.matrices import square_matrix
 from partitioning.errors import PartitionError
-from partitioning.partition import Partition
+from partitioning.partition import Partition, check_graph_nodes
 
 
 def affinity_of(graph_or_matrix: nx.Graph | np.ndarray) -> np.ndarray:
     """A symmetric, non-negative ``[N, N]`` affinity with a zero diagonal."""
     if isinstance(graph_or_matrix, nx.Graph):
         n = graph_or_matrix.number_of_nodes()
-        if sorted(graph_or_matrix.nodes) != list(range(n)):
-            raise PartitionError(f"graph nodes must be the agents 0..{n - 1}")
+        check_graph_nodes(graph_or_matrix, n)
         a = nx.to_numpy_array(graph_or_matrix, nodelist=range(n), weight="weight")
     else:
-        a = np.asarray(graph_or_matrix, dtype=float)
-    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
-        raise PartitionError(f"an affinity must be a non-empty square matrix, got shape {list(a.shape)}")
+        a = graph_or_matrix
+    a = square_matrix(a, "an affinity", PartitionError)
+    if a.shape[0] == 0:
+        raise PartitionError("an affinity must not be empty")
     if not np.isfinite(a).all() or (a < 0).any():
         raise PartitionError("an affinity must be finite and non-negative")
     a = np.maximum(a, a.T)

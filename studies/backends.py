@@ -24,8 +24,8 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from locfacmac.errors import InvalidInput
-from locfacmac.files import write_text
+from groundwork.errors import InvalidInput
+from groundwork.files import write_text
 from studies.cell_run import RESULT, pack_dir, run_cell, unpack_dir
 from studies.cells import Cell
 

@@ -17,7 +17,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from locfacmac.files import atomic_path, write_text
+from groundwork.files import atomic_path, write_text
 
 RESULT = "result.json"
 

@@ -4,14 +4,13 @@ bad input into one line on stderr with exit code 2."""
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
-from locfacmac.errors import InvalidInput
-from partitioning.errors import PartitionError
+from groundwork.errors import InvalidInput
+from groundwork.settings import parse_pairs, read_yaml_mapping
 
 
 class Parser(argparse.ArgumentParser):
@@ -29,23 +28,6 @@ def fail(message: str) -> NoReturn:
 def parse_env_args(pairs: Sequence[str]) -> dict[str, Any]:
     """``["groups=[[0,1],[2,3]]", "episode_limit=50"]`` -> overrides; values are JSON."""
     return parse_pairs(pairs, "--env-arg", strings=False)
-
-
-def parse_pairs(pairs: Sequence[str], flag: str, strings: bool = True) -> dict[str, Any]:
-    """``KEY=VALUE`` pairs with JSON values; with ``strings``, a VALUE that is not JSON is
-    taken as a plain string (``--set partition=groups``)."""
-    settings: dict[str, Any] = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        if not sep or not key:
-            raise InvalidInput(f"{flag} expects KEY=VALUE, got {pair!r}")
-        try:
-            settings[key] = json.loads(text)
-        except json.JSONDecodeError as error:
-            if not strings:
-                raise InvalidInput(f"{flag} {key}: value {text!r} is not valid JSON ({error.msg})") from None
-            settings[key] = text
-    return settings
 
 
 def add_env_options(parser: argparse.ArgumentParser, seed: bool = True, required: bool = True) -> None:
@@ -214,7 +196,7 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
     """Config fields from --config, then the explicit options, then --set."""
     overrides: dict[str, Any] = {}
     if args.config:
-        overrides.update(read_yaml_mapping(args.config))
+        overrides.update(read_yaml_mapping(args.config, what="config fields"))
     flags = {"env": args.env, "alg": args.alg, "partition": args.partition, "graph": args.graph,
              "kappa": args.kappa, "steps": args.steps, "seed": args.seed, "num_envs": args.num_envs}  # fmt: skip
     overrides.update({k: v for k, v in flags.items() if v is not None})
@@ -224,20 +206,6 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
     if "env" not in overrides:
         raise InvalidInput("locfac train: give --env (or env in --config)")
     return overrides
-
-
-def read_yaml_mapping(path: str) -> dict[str, Any]:
-    import yaml
-
-    try:
-        data = yaml.safe_load(open(path))
-    except OSError as error:
-        raise InvalidInput(f"--config {path}: cannot read ({error.strerror})") from None
-    except yaml.YAMLError as error:
-        raise InvalidInput(f"--config {path}: not valid YAML ({str(error).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise InvalidInput(f"--config {path}: expected a mapping of config fields")
-    return data
 
 
 def run_train(args: argparse.Namespace) -> None:
@@ -416,7 +384,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         commands[args.command](args)
         sys.stdout.flush()  # inside the try: a closed pipe shows up here, not at exit
-    except (InvalidInput, PartitionError) as error:
+    except InvalidInput as error:
         fail(str(error))
     except KeyboardInterrupt:
         print(

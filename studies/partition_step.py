@@ -15,7 +15,7 @@ import numpy as np
 
 from depgraph.exports import load_graph
 from depgraph.graph import Threshold, check_xi, symmetrise, threshold_graph
-from locfacmac.files import write_text
+from groundwork.files import write_text
 from partitioning.candidates import Candidate, propose
 from partitioning.figures import draw_candidate, draw_tradeoff
 from partitioning.graph_io import read_matrix

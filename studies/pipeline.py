@@ -22,10 +22,11 @@ from pathlib import Path
 
 import yaml
 
+from groundwork.errors import InvalidInput
+from groundwork.files import write_text
+from groundwork.progress import progress_bar
+from groundwork.tables import Value, read_rows
 from locfacmac.envs import make_env
-from locfacmac.errors import InvalidInput
-from locfacmac.files import write_text
-from locfacmac.progress import progress_bar
 from partitioning import Partition
 from studies.backends import BACKENDS, default_workers, require_ray, run_local, run_ray
 from studies.cell_run import is_done
@@ -114,22 +115,17 @@ def plan_cells(study: StudyConfig, out: Path, show_progress: bool = True) -> lis
     return cells
 
 
-def last_metrics(cell_dir: Path) -> dict[str, str] | None:
+def last_metrics(cell_dir: Path) -> dict[str, Value] | None:
     """The last row of a cell's metrics.csv (None before its first row)."""
-    path = cell_dir / "metrics.csv"
-    if not path.is_file():
-        return None
-    lines = path.read_text().splitlines()
-    if len(lines) < 2:
-        return None
-    return dict(zip(lines[0].split(","), lines[-1].split(",")))
+    rows = read_rows(cell_dir / "metrics.csv")
+    return rows[-1] if rows else None
 
 
 def run_study(study: StudyConfig, out: str | Path, backend: str = "local", workers: int | None = None,
               address: str | None = None, show_progress: bool = True) -> StudySummary:  # fmt: skip
     """Run (or continue) ``study`` in ``out`` and write its results and report."""
     from studies.report import write_report
-    from studies.results import collect_results, write_results
+    from studies.results import collect_results, fmt, write_results
 
     if backend not in BACKENDS:
         raise InvalidInput(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -161,7 +157,7 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
         shown = {"cells": f"{len(finished)}/{len(pending)}", "failed": failed}
         if latest is not None:
             shown["running"] = (
-                f"{latest[0].variant} seed {latest[0].seed} test {float(latest[1]['test_return_mean'] or 'nan'):.3g}"
+                f"{latest[0].variant} seed {latest[0].seed} test {fmt(latest[1]['test_return_mean'])}"
             )
         bar.set_postfix(**shown)
 

@@ -25,8 +25,8 @@ import networkx as nx
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
+from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import colour, new_figure
-from locfacmac.files import atomic_path, write_text
 from studies.cell_run import read_result
 from studies.cells import Cell
 from studies.claims import CLAIM_COLUMNS, claim_lines, paper_claims

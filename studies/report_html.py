@@ -11,7 +11,7 @@ import html
 import re
 from pathlib import Path
 
-from locfacmac.files import write_text
+from groundwork.files import write_text
 
 STYLE = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
          "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}"

@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from locfacmac.files import write_text
-from locfacmac.metrics_log import format_value
+from groundwork.files import write_text
+from groundwork.tables import format_value, read_rows
 from studies.cell_run import read_result
 from studies.cells import Cell
 from studies.stats import improvement_percent, iqm, probability_of_improvement, stratified_bootstrap
@@ -52,10 +52,7 @@ COMPARISON_COLUMNS = ("env", "variant", "baseline", "mean", "baseline_mean", "im
 
 def read_curve(cell_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """``(t_env, test_return_mean)`` of a cell's metrics.csv (empty arrays if none)."""
-    path = cell_dir / "metrics.csv"
-    if not path.is_file():
-        return np.zeros(0), np.zeros(0)
-    rows = [r for r in csv.DictReader(path.open()) if r.get("test_return_mean")]
+    rows = [r for r in read_rows(cell_dir / "metrics.csv") if r.get("test_return_mean") is not None]
     return (
         np.array([float(r["t_env"]) for r in rows]),
         np.array([float(r["test_return_mean"]) for r in rows]),

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-import yaml
-
+from groundwork.configs import config_from_overrides, positive_int
+from groundwork.errors import InvalidInput
+from groundwork.settings import read_yaml_mapping
 from locfacmac.algorithms import ALGORITHMS, algorithm
-from locfacmac.configs import config_from_overrides, positive_int
 from locfacmac.envs import ENVS, env_config, make_env
-from locfacmac.errors import InvalidInput
 from locfacmac.partition_spec import NAMED_SPECS, resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
 from partitioning import Partition
@@ -249,14 +247,9 @@ def load_study(preset: str | None = None, path: str | None = None,
         file = PRESETS / f"{preset}.yaml"
         if not file.is_file():
             raise InvalidInput(f"unknown preset {preset!r}; presets are {', '.join(preset_names())}")
-        data, owner = yaml.safe_load(file.read_text()), f"preset {preset}"
+        data, owner = read_yaml_mapping(file, f"preset {preset}", "study fields"), f"preset {preset}"
     else:
-        try:
-            data, owner = yaml.safe_load(Path(path).read_text()), f"--config {path}"
-        except OSError as error:
-            raise InvalidInput(f"--config {path}: cannot read ({error.strerror})") from None
-        except yaml.YAMLError as error:
-            raise InvalidInput(f"--config {path}: not valid YAML ({str(error).splitlines()[0]})") from None
+        data, owner = read_yaml_mapping(path, "--config", "study fields"), f"--config {path}"
     if overrides and isinstance(data, dict):
         data = with_overrides(data, overrides)
     return study_from_mapping(data, owner)

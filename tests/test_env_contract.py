@@ -7,8 +7,8 @@ import pytest
 import torch
 
 from benchmarks.env_throughput import per_copy_envs
+from groundwork.errors import InvalidInput
 from locfacmac.envs import ENVS, make_env
-from locfacmac.errors import InvalidInput
 
 NAMES = list(ENVS)
 

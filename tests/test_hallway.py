@@ -3,8 +3,8 @@
 import pytest
 import torch
 
+from groundwork.errors import InvalidInput
 from locfacmac.envs import make_env
-from locfacmac.errors import InvalidInput
 
 STAY, TOWARDS, AWAY = 0, 1, 2
 

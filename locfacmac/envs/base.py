@@ -34,7 +34,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from locfacmac.errors import InvalidInput
+from groundwork.errors import InvalidInput
 
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
 CLOCKS = ("t", "_ended", "_last_terminated", "_last_truncated")  # per-copy episode bookkeeping

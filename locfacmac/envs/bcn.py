@@ -31,10 +31,10 @@ import torch
 from matplotlib.patches import Circle, Rectangle
 from torch import Tensor
 
-from locfacmac.configs import nonnegative_float, positive_float, positive_int
+from groundwork.configs import nonnegative_float, positive_float, positive_int
+from groundwork.errors import InvalidInput
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
-from locfacmac.errors import InvalidInput
 
 DT = 0.1
 DAMPING = 0.25

@@ -9,7 +9,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from locfacmac.files import atomic_path
+from groundwork.files import atomic_path
 
 # Colours for groups, blocks and agents; tab10 without its grey.
 PALETTE = (

@@ -25,11 +25,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from locfacmac.configs import positive_int
+from groundwork.configs import positive_int
+from groundwork.cover import cover_problems
+from groundwork.errors import InvalidInput
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
-from locfacmac.errors import InvalidInput
-from partitioning.partition import cover_problems
 
 PAPER_GROUPS = ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
 

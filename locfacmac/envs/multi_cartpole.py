@@ -32,10 +32,10 @@ import torch
 from matplotlib.patches import Rectangle
 from torch import Tensor
 
-from locfacmac.configs import nonnegative_float, positive_float, positive_int
+from groundwork.configs import nonnegative_float, positive_float, positive_int
+from groundwork.errors import InvalidInput
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
-from locfacmac.errors import InvalidInput
 
 GRAVITY = 9.8
 CART_MASS = 1.0

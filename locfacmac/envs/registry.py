@@ -7,12 +7,12 @@ from typing import Any
 
 import torch
 
-from locfacmac.configs import config_from_overrides, lookup, positive_int
+from groundwork.configs import config_from_overrides, lookup, positive_int
+from groundwork.errors import InvalidInput
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.bcn import BCN, BCNConfig
 from locfacmac.envs.hallway import Hallway, HallwayConfig
 from locfacmac.envs.multi_cartpole import MultiCartPole, MultiCartPoleConfig
-from locfacmac.errors import InvalidInput
 
 
 @dataclass(frozen=True)

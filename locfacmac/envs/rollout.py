@@ -15,9 +15,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from groundwork.progress import progress
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.drawing import write_gif
-from locfacmac.progress import progress
 
 Policy = Callable[[Tensor], Tensor]
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import networkx as nx
 
+from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import colour, new_figure
 from locfacmac.envs.registry import ENVS, make_env
 from locfacmac.envs.rollout import render_episode, run_policy
-from locfacmac.files import atomic_path, write_text
 
 
 def describe_graph(graph: nx.Graph) -> str:

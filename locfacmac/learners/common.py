@@ -11,8 +11,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from groundwork.errors import TrainingDiverged
 from locfacmac.buffer import flat_rows
-from locfacmac.errors import TrainingDiverged
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from locfacmac.errors import InvalidInput
+from groundwork.errors import InvalidInput
 
 C = TypeVar("C")
 
