@@ -29,9 +29,10 @@ from groundwork.errors import InvalidInput
 from groundwork.progress import progress_bar
 from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
-from locfacmac.envs import make_env
+from locfacmac.envs import env_spec, make_env
+from locfacmac.learners import learner_kind
 from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
-from locfacmac.train_config import resolve_train_config
+from locfacmac.train_config import TrainConfig, resolve_train_config
 from locfacmac.training import Run, build_run
 
 MODES = ("batched", "sequential", "rollout")
@@ -41,49 +42,13 @@ MODES = ("batched", "sequential", "rollout")
 # row 100 times smaller), so a global threshold or ranking sees only the loud rows.
 NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
-
-# Settings that differ per environment, applied beneath the caller's own (as PAPER_DEFAULTS
-# does for training).  multi_cartpole: a push reaches a neighbour's return only through the
-# spring.  By simulation (uniformly random play from replay states, gamma 0.99) it moves a
-# neighbour's value by a Var over a_j of 0.04-0.07, a cart two away by 0.0016-0.003; under the
-# old settings the critics' a_j spread was the same with the springs removed (spring_k 0) as
-# with them, so it was all estimation noise.  Valuing uniform play on uniform data (a_j
-# varied in every state), without the last action in the inputs, with five times the
-# critic updates and a faster target, puts the weakest neighbour pair 3.8-4.9 times above
-# the strongest other pair (4 carts, 60000 steps, seeds 0-2).
-ENV_DEFAULTS: dict[str, dict[str, Any]] = {
-    "multi_cartpole": {
-        "pair_policy": "uniform",
-        "epsilon_finish": 1.0,
-        "pair_last_action": False,
-        "pair_updates": 5,
-        "pair_lr": 0.001,
-        "pair_target_rate": 0.05,
-        "xi_checkpoints": 4,
-        # rollout mode: a push reaches a neighbour's return only after a few steps (none within
-        # 3, by rollouts), and over 20 steps it reaches carts two away as well (6 carts, seed 0:
-        # f1 0.714 at 20, 1.0 at 10)
-        "rollout_horizon": 10,
-    },
-    # hallway: a group scores only when all its members reach the goal on the same step.  Under
-    # uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a 2-agent
-    # group about 110 times), and learners that walk straight to the goal never make it
-    # score, so the 3-agent groups' rows of xi stayed exactly 0.  Uniform play on 64 copies
-    # at once collects ten times the data per update; the replay keeps the rewarding
-    # episodes; rows are scaled to one another (12 agents: ROC AUC 0.37 -> see BENCHMARKS.md).
-    "hallway": {
-        "pair_policy": "uniform",
-        "epsilon_finish": 1.0,
-        "num_envs": 64,
-        "steps": 400_000,
-        "reward_reserve": 0.5,
-        "normalise": "row",
-    },
-}
+LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DiscoverConfig:
+    """Build it with :func:`discover_config`, which fills the fields without a default."""
+
     env: str = "multi_cartpole"
     env_args: dict[str, Any] = field(default_factory=dict)
     steps: int = 40_000  # env steps of data collection (per pair in sequential mode)
@@ -100,13 +65,13 @@ class DiscoverConfig:
     # 1/30-1/70 at 0.9)
     gamma: float = 0.99
     hidden: int = 64
-    epsilon_anneal_steps: int | None = None  # None: half of ``steps``
-    epsilon_finish: float | None = None  # None: the learners' 0.05; 1.0 keeps every action uniform
+    epsilon_anneal_steps: int  # default: half of ``steps``
+    epsilon_finish: float  # default: the learners' 0.05; 1.0 keeps every action uniform
     buffer_episodes: int = 2000
     updates_per_iteration: int = 4  # learner and pair-critic updates per collected batch of episodes
     pair_updates: int = 1  # pair-critic updates (each on a fresh replay batch) per learner update
-    pair_lr: float | None = None  # None: lr
-    pair_target_rate: float | None = None  # the pair critics' soft target update; None: the learners' 0.01
+    pair_lr: float  # default: lr
+    pair_target_rate: float  # the pair critics' soft target update; default: the learners' 0.01
     pair_policy: str = "greedy"  # next actions in the pair target: "greedy" (the learners') or "uniform"
     pair_last_action: bool = True  # the pair critics also see each agent's last action (False: observations)
     xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
@@ -140,10 +105,8 @@ class DiscoverConfig:
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
-        if self.pair_lr is not None:
-            positive_float("discover", "pair_lr", self.pair_lr)
-        if self.pair_target_rate is not None and (not is_real(self.pair_target_rate)
-                                                  or not 0 < self.pair_target_rate <= 1):  # fmt: skip
+        positive_float("discover", "pair_lr", self.pair_lr)
+        if not is_real(self.pair_target_rate) or not 0 < self.pair_target_rate <= 1:
             raise InvalidInput(f"discover: pair_target_rate must be in (0, 1], got {self.pair_target_rate!r}")
         if not is_real(self.gamma) or not 0 <= self.gamma <= 1:
             raise InvalidInput(f"discover: gamma must be a number in [0, 1], got {self.gamma!r}")
@@ -151,9 +114,7 @@ class DiscoverConfig:
             raise InvalidInput(
                 f"discover: pair_policy must be one of {', '.join(PAIR_POLICIES)}, got {self.pair_policy!r}"
             )
-        if self.epsilon_finish is not None and (
-            not is_real(self.epsilon_finish) or not 0 <= self.epsilon_finish <= 1
-        ):
+        if not is_real(self.epsilon_finish) or not 0 <= self.epsilon_finish <= 1:
             raise InvalidInput(
                 f"discover: epsilon_finish must be a number in [0, 1], got {self.epsilon_finish!r}"
             )
@@ -167,18 +128,25 @@ class DiscoverConfig:
             )
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        if self.epsilon_anneal_steps is not None:
-            positive_int("discover", "epsilon_anneal_steps", self.epsilon_anneal_steps)
+        positive_int("discover", "epsilon_anneal_steps", self.epsilon_anneal_steps)
 
 
 def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
-    """The config of ``overrides`` over the env's :data:`ENV_DEFAULTS` over the dataclass defaults.
-    A None for a field whose default is not None means "not given" (``--steps`` left out)."""
-    defaults_of = {f.name: f.default for f in dataclasses.fields(DiscoverConfig)}
-    overrides = {k: v for k, v in overrides.items() if v is not None or defaults_of.get(k) is None}
-    env = overrides.get("env", DiscoverConfig.env)
-    defaults = ENV_DEFAULTS.get(env, {}) if isinstance(env, str) else {}
-    return config_from_overrides(DiscoverConfig, {**defaults, **overrides}, "discover")
+    """The config of ``overrides`` over the env's ``discover_defaults`` (``locfacmac.envs.registry``)
+    over the dataclass defaults, with the derived defaults filled in.  A None means "not
+    given" (``--steps`` left out)."""
+    given = {k: v for k, v in overrides.items() if v is not None}
+    env = given.get("env", DiscoverConfig.env)
+    env_defaults = env_spec(env).discover_defaults if isinstance(env, str) else {}
+    config = {**env_defaults, **given}
+    steps = config.get("steps", DiscoverConfig.steps)
+    derived = {
+        "epsilon_anneal_steps": max(steps // 2, 1) if isinstance(steps, int) else steps,
+        "epsilon_finish": LEARNER_EPSILON_FINISH,
+        "pair_lr": config.get("lr", DiscoverConfig.lr),
+        "pair_target_rate": learner_kind("value").train_defaults["target_update_rate"],
+    }
+    return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
 
 
 def learner_run(config: DiscoverConfig, seed: int) -> Run:
@@ -186,9 +154,8 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
     train_config = resolve_train_config({
         "env": config.env, "env_args": config.env_args, "alg": "iql", "seed": seed, "num_envs": config.num_envs,
         "batch_size": config.batch_size, "critic_lr": config.lr, "buffer_episodes": config.buffer_episodes,
-        "epsilon_anneal_steps": config.epsilon_anneal_steps or max(config.steps // 2, 1),
+        "epsilon_anneal_steps": config.epsilon_anneal_steps, "epsilon_finish": config.epsilon_finish,
         "threads": config.threads, "test_episodes": 1, "gamma": config.gamma,
-        **({} if config.epsilon_finish is None else {"epsilon_finish": config.epsilon_finish}),
     })  # fmt: skip
     run = build_run(train_config)
     if config.reward_reserve:
@@ -238,8 +205,8 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
     critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden)
     target = copy.deepcopy(critics).requires_grad_(False)
     params = list(critics.parameters())
-    optimiser = make_optimiser(params, "adam", config.pair_lr or config.lr)
-    rate = config.pair_target_rate or c.target_update_rate
+    optimiser = make_optimiser(params, "adam", config.pair_lr)
+    rate = config.pair_target_rate
     actor = AgentActor(run.learner.policy, run.task.n_actions, False)
     A = run.task.n_actions
     # the learners act only through epsilon-greedy play and greedy pair targets: with neither,

@@ -36,6 +36,13 @@ def config_from_overrides(cls: type[C], overrides: Mapping[str, Any], owner: str
     return config
 
 
+def config_from_fields(cls: type[C], source: Any, **values: Any) -> C:
+    """``cls`` built from the fields of ``source`` that it shares by name, and ``values``: a
+    narrow config (a learner's) taken from a wide one (a training run's)."""
+    names = [f.name for f in dataclasses.fields(cls) if f.name not in values]
+    return cls(**{name: getattr(source, name) for name in names}, **values)
+
+
 def lookup(registry: Mapping[str, Any], name: str, kind: str) -> Any:
     """``registry[name]``; an unknown name is an error listing the valid ones."""
     try:

@@ -1,4 +1,4 @@
-"""The algorithm registry: six algorithms, two learners (DESIGN.md, "One idea, four algorithms").
+"""The algorithm registry: six algorithms, two learners (ARCHITECTURE.md, "Algorithms").
 
 Every algorithm is a learner (value-based or actor-critic), a mixer kind and, for the
 baselines, a fixed partition.  All of them train on the summed local rewards of each
@@ -12,13 +12,11 @@ from dataclasses import dataclass
 
 from groundwork.configs import lookup
 
-LEARNERS = ("value", "actor_critic")
-
 
 @dataclass(frozen=True)
 class Algorithm:
     name: str
-    learner: str  # "value" or "actor_critic"
+    learner: str  # a key of locfacmac.learners.LEARNERS: "value" or "actor_critic"
     mixer: str  # "qmix" (monotonic hypernetwork mixer) or "sum"
     partition: str | None  # a fixed partition SPEC, or None: the user chooses
     kappa: int | None  # a fixed hop radius, or None: the user chooses

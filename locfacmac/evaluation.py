@@ -11,14 +11,13 @@ import numpy as np
 import torch
 from scipy import stats
 
-from groundwork.configs import config_from_overrides
 from locfacmac.acting import AgentActor
 from locfacmac.buffer import collect_episodes
 from locfacmac.checkpoint import load_checkpoint
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
 from locfacmac.learners import TaskSpec, build_learner
-from locfacmac.train_config import TrainConfig
+from locfacmac.train_config import TrainConfig, train_config_from_dict
 
 
 @dataclass(frozen=True)
@@ -48,7 +47,7 @@ class Evaluation:
 def load_policy(path: str | Path) -> TrainedPolicy:
     """The greedy policy stored in a training checkpoint."""
     saved = load_checkpoint(path)
-    config = config_from_overrides(TrainConfig, saved["config"], "checkpoint")
+    config = train_config_from_dict(saved["config"], str(path))
     t = saved["task"]
     task = TaskSpec(t["n_agents"], t["n_actions"], t["obs_dim"], t["state_dim"],
                     tuple(map(tuple, t["blocks"])), tuple(map(tuple, t["neighbourhoods"])))  # fmt: skip

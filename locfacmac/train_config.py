@@ -1,9 +1,21 @@
-"""The typed config of one training run; its defaults are the paper's table (Section V-B).
+"""The typed config of one training run, resolved once from the user's overrides.
 
-Three settings differ per environment in the paper's table (epsilon anneal time, batch
-size and the critic/mixer learning rate); they default to ``None`` here and
-:func:`resolve_train_config` fills them from :data:`PAPER_DEFAULTS`.  The partition and
-kappa of the baselines are fixed by their algorithm (see ``locfacmac.algorithms``).
+:func:`resolve_train_config` is the one place defaults are decided.  Layers, lowest first:
+
+1. the field defaults below: the paper's table (Section V-B) where it gives one value for
+   every environment;
+2. :data:`FALLBACK_ENV_DEFAULTS`, for an environment that declares no settings of its own;
+3. the environment's ``train_defaults`` (the paper's per-env column: epsilon anneal time,
+   batch size, critic/mixer learning rate; ``locfacmac.envs.registry``);
+4. the learner's ``train_defaults`` (``locfacmac.learners.LEARNERS``: the soft target rate);
+5. the algorithm's fixed partition and kappa (``locfacmac.algorithms``), else kappa 1 and
+   the partition ``groups`` where the env has reward groups, ``singletons`` otherwise;
+6. the user's overrides (``--config``, the options, ``--set``).
+
+The partition and the graph are parsed into typed specs there too, so a
+:class:`TrainConfig` always holds concrete values: no field is ``None`` or a sentinel
+waiting to be filled.  ``to_dict`` gives the plain form written to ``config.yaml`` and
+checkpoints; :func:`train_config_from_dict` reads it back.
 """
 
 from __future__ import annotations
@@ -17,29 +29,30 @@ from typing import Any
 from groundwork.configs import config_from_overrides, is_real, nonnegative_float, positive_float, positive_int
 from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
-from locfacmac.envs.registry import env_config
+from locfacmac.envs.registry import env_config, env_spec, make_env
+from locfacmac.learners import learner_kind
+from partitioning.spec import GraphSpec, PartitionSpec
 
-# epsilon anneal time, batch size (episodes) and critic/mixer learning rate per env
-PAPER_DEFAULTS: dict[str, dict[str, Any]] = {
-    "hallway": {"epsilon_anneal_steps": 100_000, "batch_size": 64, "critic_lr": 0.0005},
-    "multi_cartpole": {"epsilon_anneal_steps": 20_000, "batch_size": 128, "critic_lr": 0.008},
-    "bcn": {"epsilon_anneal_steps": 100_000, "batch_size": 128, "critic_lr": 0.0005},
+# The Hallway column of the paper's table, for environments that bring no settings.
+FALLBACK_ENV_DEFAULTS: dict[str, Any] = {
+    "epsilon_anneal_steps": 100_000,
+    "batch_size": 64,
+    "critic_lr": 0.0005,
 }
 OPTIMISERS = ("adam", "rmsprop")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class TrainConfig:
-    """Everything that decides a training run's result (timing aside)."""
+    """Everything that decides a training run's result (timing aside).  Build it with
+    :func:`resolve_train_config`; the fields without a default are filled there."""
 
-    env: str = "hallway"
+    env: str
     env_args: dict[str, Any] = field(default_factory=dict)
     alg: str = "locfacmac"
-    # a partition SPEC: JSON file, file.json#N, single, singletons, groups, true;
-    # "auto" is groups where the env has reward groups, singletons otherwise
-    partition: str = "auto"
-    graph: str | None = None  # dependency graph file; None: the env's true_graph()
-    kappa: int | None = None  # hop radius; None: the paper's 1 (0 for iql)
+    partition: PartitionSpec
+    graph: GraphSpec = GraphSpec()  # the graph kappa hops are counted on; default the env's true graph
+    kappa: int  # hop radius of the block neighbourhoods
     steps: int = 200_000  # env steps (summed over parallel copies)
     seed: int = 0
     num_envs: int = 8  # episodes collected side by side per iteration
@@ -49,14 +62,12 @@ class TrainConfig:
 
     gamma: float = 0.99
     td_lambda: float = 0.2
-    # soft update after every learner update; None: the table's 0.5 for the actor-critic
-    # learner, 0.01 for the value learner (its Q-values diverged at 0.5, see resolve_train_config)
-    target_update_rate: float | None = None
+    target_update_rate: float  # soft update after every learner update
     epsilon_start: float = 1.0
     epsilon_finish: float = 0.05
-    epsilon_anneal_steps: int | None = None
-    batch_size: int | None = None  # episodes per update
-    critic_lr: float | None = None  # critic and mixer (value learner: agent nets and mixer)
+    epsilon_anneal_steps: int
+    batch_size: int  # episodes per update
+    critic_lr: float  # critic and mixer (value learner: agent nets and mixer)
     actor_lr: float = 0.0025
     optimiser: str = "adam"
     grad_norm_clip: float = 10.0
@@ -80,37 +91,31 @@ class TrainConfig:
     def validate(self) -> None:
         name = "train"
         spec = algorithm(self.alg)
+        if not isinstance(self.env_args, dict):
+            raise InvalidInput(f"{name}: env_args must be a mapping of env settings, got {self.env_args!r}")
         env_config(self.env, **self.env_args)
-        if not isinstance(self.partition, str) or not self.partition:
-            raise InvalidInput(f"{name}: partition must be a SPEC string, got {self.partition!r}")
-        if spec.partition is not None and self.partition not in ("auto", spec.partition):
+        if not isinstance(self.partition, PartitionSpec) or not isinstance(self.graph, GraphSpec):
+            raise InvalidInput(f"{name}: partition and graph must be parsed specs; use resolve_train_config")
+        if spec.partition is not None and self.partition != PartitionSpec.named(spec.partition):
             raise InvalidInput(
                 f"{self.alg} always uses the partition {spec.partition!r}; for other partitions use "
                 f"{'locfacmac' if spec.learner == 'actor_critic' else 'lomaq'}"
             )
-        if self.kappa is not None and (isinstance(self.kappa, bool) or not isinstance(self.kappa, int)
-                                       or self.kappa < 0):  # fmt: skip
+        if isinstance(self.kappa, bool) or not isinstance(self.kappa, int) or self.kappa < 0:
             raise InvalidInput(f"{name}: kappa must be a non-negative integer, got {self.kappa!r}")
-        if spec.kappa is not None and self.kappa not in (None, spec.kappa):
+        if spec.kappa is not None and self.kappa != spec.kappa:
             raise InvalidInput(f"{self.alg} always uses kappa {spec.kappa}, got {self.kappa}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise InvalidInput(f"{name}: seed must be an integer, got {self.seed!r}")
         for key in ("steps", "num_envs", "threads", "buffer_episodes", "updates_per_iteration", "hidden",
                     "critic_hidden", "mixing_embed", "hypernet_embed", "log_interval", "test_episodes",
-                    "checkpoint_interval"):  # fmt: skip
+                    "checkpoint_interval", "epsilon_anneal_steps", "batch_size"):  # fmt: skip
             positive_int(name, key, getattr(self, key))
-        for key in ("epsilon_anneal_steps", "batch_size"):
-            if getattr(self, key) is not None:
-                positive_int(name, key, getattr(self, key))
-        for key in ("actor_lr", "grad_norm_clip", "gumbel_temperature"):
+        for key in ("actor_lr", "critic_lr", "grad_norm_clip", "gumbel_temperature"):
             positive_float(name, key, getattr(self, key))
-        if self.critic_lr is not None:
-            positive_float(name, "critic_lr", self.critic_lr)
         nonnegative_float(name, "actor_logit_reg", self.actor_logit_reg)
         for key in ("gamma", "td_lambda", "target_update_rate", "epsilon_start", "epsilon_finish"):
             value = getattr(self, key)
-            if value is None and key == "target_update_rate":
-                continue
             if not is_real(value) or not 0 <= value <= 1 or not math.isfinite(value):
                 raise InvalidInput(f"{name}: {key} must be a number in [0, 1], got {value!r}")
         if self.target_update_rate == 0:
@@ -122,34 +127,63 @@ class TrainConfig:
         for key in ("share_params", "agent_id", "critic_last_action"):
             if not isinstance(getattr(self, key), bool):
                 raise InvalidInput(f"{name}: {key} must be true or false, got {getattr(self, key)!r}")
-        if self.graph is not None and not isinstance(self.graph, str):
-            raise InvalidInput(f"{name}: graph must be a file path, got {self.graph!r}")
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The plain form (``config.yaml``, checkpoints): the specs as ``parse`` reads them."""
+        plain = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        plain["env_args"] = dict(self.env_args)
+        plain["partition"] = self.partition.to_plain()
+        plain["graph"] = self.graph.to_plain()
+        return plain
+
+
+# Fields whose default a layer below the user decides; a None given for one means "not given".
+LAYERED = ("kappa", "target_update_rate", "epsilon_anneal_steps", "batch_size", "critic_lr", "partition")
 
 
 def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
-    """A validated config with every ``None`` default filled in from the paper's table,
-    the algorithm's fixed partition/kappa and the environment."""
-    draft = config_from_overrides(TrainConfig, overrides, "train")
-    spec = algorithm(draft.alg)
-    filled: dict[str, Any] = {}
-    for key, value in PAPER_DEFAULTS[draft.env].items():
-        if getattr(draft, key) is None:
-            filled[key] = value
-    if draft.target_update_rate is None:
-        # At the table's 0.5 the value learner's targets trail its online nets by about one
-        # update and QMIX diverged (mean Q 318 against returns of at most 2 on a 2x2
-        # hallway); 0.01 is a lag of about 100 updates, like PyMARL's QMIX.
-        filled["target_update_rate"] = 0.5 if spec.learner == "actor_critic" else 0.01
-    if draft.kappa is None:
-        filled["kappa"] = spec.kappa if spec.kappa is not None else 1
+    """The validated config of ``overrides`` over the layered defaults (see the module docstring)."""
+    given = {k: v for k, v in overrides.items() if not (v is None and k in LAYERED)}
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(given) - names)
+    if unknown:
+        raise InvalidInput(
+            f"train: unknown setting {unknown[0]!r}; valid settings are {', '.join(sorted(names))}"
+        )
+    if "env" not in given:
+        raise InvalidInput("train: give env (--env, or env in --config)")
+    spec = algorithm(given.get("alg", "locfacmac"))
+    env_args = given.get("env_args", {})
+    if not isinstance(env_args, dict):
+        raise InvalidInput(f"train: env_args must be a mapping of env settings, got {env_args!r}")
+    layered: dict[str, Any] = {
+        **FALLBACK_ENV_DEFAULTS,
+        **env_spec(given["env"]).train_defaults,
+        **learner_kind(spec.learner).train_defaults,
+        "kappa": spec.kappa if spec.kappa is not None else 1,
+    }
+    config = {**layered, **given}
+    partition = given.get("partition", "auto")
     if spec.partition is not None:
-        filled["partition"] = spec.partition
-    elif draft.partition == "auto":
-        has_groups = "groups" in {f.name for f in dataclasses.fields(env_config(draft.env, **draft.env_args))}
-        filled["partition"] = "groups" if has_groups else "singletons"
-    config = dataclasses.replace(draft, **filled)
-    config.validate()
-    return config
+        if partition not in ("auto", spec.partition) and PartitionSpec.parse(
+            partition
+        ) != PartitionSpec.named(spec.partition):
+            raise InvalidInput(
+                f"{spec.name} always uses the partition {spec.partition!r}; for other partitions use "
+                f"{'locfacmac' if spec.learner == 'actor_critic' else 'lomaq'}"
+            )
+        partition = spec.partition
+    elif partition == "auto":
+        env = make_env(given["env"], num_envs=1, **env_args)
+        partition = "groups" if env.reward_groups is not None else "singletons"
+    config["partition"] = PartitionSpec.parse(partition)
+    config["graph"] = GraphSpec.parse(given.get("graph"))
+    return config_from_overrides(TrainConfig, config, "train")
+
+
+def train_config_from_dict(data: Mapping[str, Any], owner: str) -> TrainConfig:
+    """A saved config (``to_dict``'s form, from ``config.yaml`` or a checkpoint) read back."""
+    plain = dict(data)
+    plain["partition"] = PartitionSpec.parse(plain.get("partition"))
+    plain["graph"] = GraphSpec.parse(plain.get("graph"))
+    return config_from_overrides(TrainConfig, plain, owner)

@@ -33,7 +33,7 @@ from locfacmac.envs.base import VecEnv
 from locfacmac.learners import Learner, TaskSpec, build_learner, learner_state, load_learner_state
 from locfacmac.metrics_log import MetricsLog
 from locfacmac.partition_spec import resolve_graph, resolve_partition
-from locfacmac.train_config import TrainConfig
+from locfacmac.train_config import TrainConfig, train_config_from_dict
 from partitioning import Partition
 
 LOSS_COLUMNS = ("critic_loss", "actor_loss", "q_mean")
@@ -203,12 +203,12 @@ def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, An
     if not (out / "checkpoint.pt").is_file():
         return None  # killed before its first checkpoint: start again
     saved = load_checkpoint(out / "checkpoint.pt")
-    before = {k: v for k, v in saved["config"].items() if k != "steps"}
-    now = {k: v for k, v in config.to_dict().items() if k != "steps"}
-    for key in now:
-        if before.get(key) != now[key]:
-            raise InvalidInput(f"--resume: the run in {out} has {key}={before.get(key)!r}, not {now[key]!r}; "
-                               "resume with the settings it was started with")  # fmt: skip
+    before = dataclasses.replace(train_config_from_dict(saved["config"], str(out / "checkpoint.pt")),
+                                 steps=config.steps)  # fmt: skip
+    for f in dataclasses.fields(config):
+        if getattr(before, f.name) != getattr(config, f.name):
+            raise InvalidInput(f"--resume: the run in {out} has {f.name}={before.to_dict()[f.name]!r}, not "
+                               f"{config.to_dict()[f.name]!r}; resume with the settings it was started with")  # fmt: skip
     return saved
 
 

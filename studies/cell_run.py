@@ -40,13 +40,13 @@ def is_done(cell_dir: str | Path) -> bool:
 def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: int) -> dict[str, Any]:
     """Train the cell's config into ``cell_dir``, evaluate it and record the outcome."""
     from locfacmac.evaluation import evaluate
-    from locfacmac.train_config import TrainConfig
+    from locfacmac.train_config import train_config_from_dict
     from locfacmac.training import train
 
     started = time.perf_counter()
     out = Path(cell_dir)
     try:
-        trained = train(TrainConfig(**config), out, resume=True, show_progress=False)
+        trained = train(train_config_from_dict(config, cell_dir), out, resume=True, show_progress=False)
         final = evaluate(out / "final.pt", episodes, seed=eval_seed)
         result = {"status": "done", "t_env": trained.t_env, "updates": trained.updates,
                   "train_wall_s": trained.wall_s, "final_return": final.mean, "final_return_low": final.low,

@@ -11,10 +11,7 @@ labelled with every name, ``top0=groups``.
 
 from __future__ import annotations
 
-import json
-import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import networkx as nx
@@ -24,6 +21,7 @@ from locfacmac.envs.base import VecEnv
 from locfacmac.partition_spec import resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
 from partitioning import Partition
+from partitioning.spec import GraphSpec, PartitionSpec
 from studies.study_config import EnvEntry, StudyConfig
 
 
@@ -59,35 +57,20 @@ def labelled_partitions(named: list[tuple[str, Partition]]) -> list[tuple[str, P
     return [("=".join(names), partition) for partition, names in merged.items()]
 
 
-def spec_label(spec: str) -> str:
-    """A directory-safe label for a SPEC: ``groups``, ``parts/partitions.json#2`` -> ``partitions-2``."""
-    name, _, index = spec.partition("#")
-    return re.sub(r"[^A-Za-z0-9_-]+", "-", Path(name).stem + (f"-{index}" if index else ""))
-
-
-def inline_edges(graph: nx.Graph) -> str:
-    return json.dumps(sorted([int(u), int(v)] for u, v in graph.edges))
-
-
 def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list[Partition],
               graph: nx.Graph | None) -> list[Cell]:  # fmt: skip
     """The cells of one env; ``candidates`` are the discovered partitions best first, and
     ``graph`` the graph kappa hops are counted on (None: the env's true graph)."""
     named = [(f"top{r}", p) for r, p in enumerate(candidates[: study.partitions.top])]
-    for spec in study.partitions.fixed:
-        if isinstance(spec, dict):
-            ((label, value),) = spec.items()
-            named.append((label, Partition(value, env.n_agents) if isinstance(value, list)
-                          else resolve_partition(value, env)))  # fmt: skip
-        else:
-            named.append((spec_label(spec), resolve_partition(spec, env)))
+    named += [(label, resolve_partition(spec, env)) for label, spec in study.partitions.references]
     choices = labelled_partitions(named)
     hop_graph = graph if graph is not None else env.true_graph()
+    graph_spec = GraphSpec.of(graph) if graph is not None else GraphSpec()
     cells = []
     for alg in study.algorithms:
         spec = ALGORITHMS[alg]
         if spec.partition is not None:
-            options = [(spec.partition, resolve_partition(spec.partition, env))]
+            options = [(spec.partition, resolve_partition(PartitionSpec.named(spec.partition), env))]
             kappas = [spec.kappa if spec.kappa is not None else study.kappas[0]]
         else:
             options, kappas = choices, list(study.kappas)
@@ -97,8 +80,7 @@ def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list
                 for seed in study.seeds:
                     overrides: dict[str, Any] = {
                         **study.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
-                        "alg": alg, "partition": spec.partition or json.dumps([list(b) for b in partition.blocks]),
-                        "graph": inline_edges(graph) if graph is not None else None,
+                        "alg": alg, "partition": spec.partition or PartitionSpec.of(partition), "graph": graph_spec,
                         "kappa": kappa, "seed": seed, "steps": entry.steps or study.steps,
                     }  # fmt: skip
                     cells.append(Cell(entry.key, alg, label, kappa, seed, partition.blocks,

@@ -238,7 +238,7 @@ def run_discover(args: argparse.Namespace) -> None:
         )
     env = make_env(config.env, **config.env_args)
     found = discover(config, show_progress=not args.quiet)
-    summary = write_discovery(args.out, config, found, env.true_graph(), getattr(env, "reward_groups", None))
+    summary = write_discovery(args.out, config, found, env.true_graph(), env.reward_groups)
     r = summary["recovery"]
     print(f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
           f"{found.wall_s:.1f} s; against the true graph precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
@@ -310,7 +310,7 @@ def run_envs(args: argparse.Namespace) -> None:
             print(f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.n_actions}, "
                   f"obs_dim {env.obs_dim}, state_dim {env.state_dim}, episode_limit {env.episode_limit}\n"
                   f"  settings: {settings}")  # fmt: skip
-            if hasattr(env, "reward_groups"):
+            if env.reward_groups is not None:
                 print(f"  reward groups: {[list(g) for g in env.reward_groups]}")
         return
     if args.envs_command == "tour":
@@ -328,9 +328,7 @@ def run_envs(args: argparse.Namespace) -> None:
         print(f"{args.env}: {env.n_agents} agents, {graph.number_of_edges()} edges")
         print(describe_graph(graph))
         if args.out:
-            draw_graph(
-                graph, args.out, f"{args.env}: true dependency graph", getattr(env, "reward_groups", None)
-            )
+            draw_graph(graph, args.out, f"{args.env}: true dependency graph", env.reward_groups)
         return
     if args.envs_command == "step":
         env = make_env(

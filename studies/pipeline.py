@@ -80,7 +80,7 @@ def discovery_step(study: StudyConfig, entry: EnvEntry, out: Path, show_progress
                               "num_envs": d.num_envs, "seed": d.seed, **d.set})  # fmt: skip
     env = make_env(entry.name, **entry.args)
     found = discover(config, show_progress=show_progress)
-    write_discovery(where, config, found, env.true_graph(), getattr(env, "reward_groups", None))
+    write_discovery(where, config, found, env.true_graph(), env.reward_groups)
     return where
 
 

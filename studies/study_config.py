@@ -16,7 +16,10 @@ kappa, seed).  Every field has a default; YAML (``--config`` or a preset in
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 from groundwork.configs import config_from_overrides, positive_int
@@ -24,9 +27,9 @@ from groundwork.errors import InvalidInput
 from groundwork.settings import read_yaml_mapping
 from locfacmac.algorithms import ALGORITHMS, algorithm
 from locfacmac.envs import ENVS, env_config, make_env
-from locfacmac.partition_spec import NAMED_SPECS, resolve_partition
+from locfacmac.partition_spec import resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
-from partitioning import Partition
+from partitioning.spec import NAMED_SPECS, PartitionSpec
 from studies.presets import PRESETS, preset_names
 
 # Fields a study owns per cell; setting them in ``train`` would break the grid.
@@ -91,18 +94,28 @@ class PartitionSettings:
     max_block_size: int | None = None
     graph: str = "discovered"  # kappa hops on the discovered graph, or on the env's true graph
 
-    def validate(self) -> None:
-        if isinstance(self.top, bool) or not isinstance(self.top, int) or self.top < 0:
-            raise InvalidInput(f"study partitions: top must be a count >= 0, got {self.top!r}")
+    @cached_property
+    def references(self) -> tuple[tuple[str, PartitionSpec], ...]:
+        """The ``fixed`` partitions as ``(label, spec)``, parsed once."""
+        found = []
         for spec in self.fixed:
             if isinstance(spec, dict):
                 ((label, value),) = spec.items() if len(spec) == 1 else ((None, None),)
                 if not is_label(label) or not isinstance(value, (list, str)):
                     raise InvalidInput(f"study partitions: a partition of your own is {{label: [[agents], ...]}} "
                                        f"or {{label: SPEC}} with a label of letters, digits, - and _; got {spec!r}")  # fmt: skip
-            elif not isinstance(spec, str) or not (spec in NAMED_SPECS or ".json" in spec.lower()):
+                found.append((label, PartitionSpec.parse(value)))
+            elif isinstance(spec, str) and (spec in NAMED_SPECS or ".json" in spec.lower()):
+                found.append((spec_label(spec), PartitionSpec.parse(spec)))
+            else:
                 raise InvalidInput(f"study partitions: fixed reference {spec!r} is not one of "
                                    f"{', '.join(NAMED_SPECS)}, a .json file, file.json#N or {{label: blocks}}")  # fmt: skip
+        return tuple(found)
+
+    def validate(self) -> None:
+        if isinstance(self.top, bool) or not isinstance(self.top, int) or self.top < 0:
+            raise InvalidInput(f"study partitions: top must be a count >= 0, got {self.top!r}")
+        _ = self.references  # parses every fixed reference now, not when the cells are planned
         if self.max_block_size is not None:
             positive_int("study partitions", "max_block_size", self.max_block_size)
         if self.graph not in GRAPHS:
@@ -162,12 +175,8 @@ class StudyConfig:
         # discovery has run
         for entry in self.envs:
             env = make_env(entry.name, **entry.args)
-            for spec in self.partitions.fixed:
-                value = next(iter(spec.values())) if isinstance(spec, dict) else spec
-                if isinstance(value, list):
-                    Partition(value, env.n_agents)
-                else:
-                    resolve_partition(value, env)
+            for _, spec in self.partitions.references:
+                resolve_partition(spec, env)
             for alg in self.algorithms:
                 resolve_train_config({**self.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
                                       "alg": alg, "steps": entry.steps or self.steps})  # fmt: skip
@@ -178,6 +187,12 @@ class StudyConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+def spec_label(spec: str) -> str:
+    """A directory-safe label for a SPEC: ``groups``, ``parts/partitions.json#2`` -> ``partitions-2``."""
+    name, _, index = spec.partition("#")
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", Path(name).stem + (f"-{index}" if index else ""))
 
 
 def is_label(text: object) -> bool:

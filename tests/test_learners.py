@@ -15,6 +15,7 @@ from locfacmac.learners.common import Steps, block_rewards, membership, straight
 from locfacmac.networks import RecurrentAgents
 from locfacmac.train_config import resolve_train_config
 from locfacmac.training import build_run, train
+from partitioning.spec import PartitionSpec
 
 SMALL = {"groups": [[0, 1], [2, 3, 4]], "chain_length": 3, "episode_limit": 12}
 
@@ -130,10 +131,14 @@ def test_every_algorithm_trains_and_round_trips_its_state(alg):
 
 
 def test_baselines_fix_their_partition_and_kappa():
-    assert small_config(alg="qmix").partition == "single"
-    assert small_config(alg="iql").partition == "singletons" and small_config(alg="iql").kappa == 0
-    assert small_config(alg="locfacmac").partition == "groups" and small_config(alg="locfacmac").kappa == 1
-    assert resolve_train_config({"env": "multi_cartpole", "alg": "lomaq"}).partition == "singletons"
+    named = PartitionSpec.named
+    assert small_config(alg="qmix").partition == named("single")
+    assert small_config(alg="iql").partition == named("singletons") and small_config(alg="iql").kappa == 0
+    assert (
+        small_config(alg="locfacmac").partition == named("groups")
+        and small_config(alg="locfacmac").kappa == 1
+    )
+    assert resolve_train_config({"env": "multi_cartpole", "alg": "lomaq"}).partition == named("singletons")
 
 
 @pytest.mark.parametrize(

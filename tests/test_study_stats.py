@@ -5,6 +5,7 @@ import pytest
 
 from locfacmac.envs import make_env
 from partitioning import Partition
+from partitioning.spec import PartitionSpec
 from studies.cells import env_cells, labelled_partitions
 from studies.stats import (
     bootstrap_mean_band,
@@ -70,7 +71,7 @@ def test_baselines_get_one_cell_per_seed_and_locfacmac_one_per_partition_and_kap
     # kappa-hop neighbourhoods on the true graph (a clique per group): N_1({0}) = {0, 1}, N_1({1, 2, 3}) = all four
     cost = {(c.partition, c.kappa): c.mixer_cost for c in by_alg["locfacmac"]}
     assert cost == {("top0=groups", 0): 4, ("top0=groups", 1): 4, ("mine", 0): 4, ("mine", 1): 6}
-    assert by_alg["locfacmac"][0].config.partition == "[[0, 1], [2, 3]]"
+    assert by_alg["locfacmac"][0].config.partition == PartitionSpec.of(Partition([[0, 1], [2, 3]]))
     assert isinstance(entry, EnvEntry)
 
 

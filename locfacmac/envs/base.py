@@ -48,6 +48,9 @@ class VecEnv(ABC):
     # besides the episode clocks this class keeps; snapshot() and restore() move them.
     # None: the env cannot be saved and restored.
     copy_state: ClassVar[dict[str, int] | None] = None
+    # Agents that share a reward (the Hallway's groups), or None where every agent has its
+    # own: the ``groups`` partition and the ``auto`` default read it.
+    reward_groups: tuple[tuple[int, ...], ...] | None = None
     n_agents: int
     n_actions: int
     obs_dim: int

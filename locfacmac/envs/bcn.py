@@ -42,6 +42,10 @@ DAMPING = 0.25
 NEIGHBOUR_OFFSETS = ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1), (1, 1))
 MOVES = ((0.0, 0.0), (-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0))
 
+# The paper's table for the BCN column: epsilon anneal time, batch size (episodes) and the
+# critic/mixer learning rate.
+TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 128, "critic_lr": 0.0005}
+
 
 @dataclass(frozen=True)
 class BCNConfig:

@@ -33,6 +33,24 @@ from locfacmac.envs.drawing import colour, figure_to_array, new_figure
 
 PAPER_GROUPS = ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
 
+# The paper's table for the Hallway column: epsilon anneal time, batch size (episodes) and
+# the critic/mixer learning rate.
+TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 64, "critic_lr": 0.0005}
+# Discovery: a group scores only when all its members reach the goal on the same step.
+# Under uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a
+# 2-agent group about 110 times), and learners that walk straight to the goal never make
+# it score, so the 3-agent groups' rows of xi stayed exactly 0.  Uniform play on 64 copies
+# at once collects ten times the data per update; the replay keeps the rewarding
+# episodes; rows are scaled to one another (12 agents: ROC AUC 0.37 -> see BENCHMARKS.md).
+DISCOVER_DEFAULTS = {
+    "pair_policy": "uniform",
+    "epsilon_finish": 1.0,
+    "num_envs": 64,
+    "steps": 400_000,
+    "reward_reserve": 0.5,
+    "normalise": "row",
+}
+
 ACTIVE, SCORED, FAILED = 0, 1, 2
 
 

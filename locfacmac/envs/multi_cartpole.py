@@ -48,6 +48,31 @@ DT = 0.02
 THETA_LIMIT = 12 * 2 * math.pi / 360
 INIT_NOISE = 0.05
 
+# The paper's table for the Multi-Cartpole column: epsilon anneal time, batch size
+# (episodes) and the critic/mixer learning rate.
+TRAIN_DEFAULTS = {"epsilon_anneal_steps": 20_000, "batch_size": 128, "critic_lr": 0.008}
+# Discovery: a push reaches a neighbour's return only through the spring.  By simulation
+# (uniformly random play from replay states, gamma 0.99) it moves a neighbour's value by a
+# Var over a_j of 0.04-0.07, a cart two away by 0.0016-0.003; under the old settings the
+# critics' a_j spread was the same with the springs removed (spring_k 0) as with them, so
+# it was all estimation noise.  Valuing uniform play on uniform data (a_j varied in every
+# state), without the last action in the inputs, with five times the critic updates and a
+# faster target, puts the weakest neighbour pair 3.8-4.9 times above the strongest other
+# pair (4 carts, 60000 steps, seeds 0-2).
+DISCOVER_DEFAULTS = {
+    "pair_policy": "uniform",
+    "epsilon_finish": 1.0,
+    "pair_last_action": False,
+    "pair_updates": 5,
+    "pair_lr": 0.001,
+    "pair_target_rate": 0.05,
+    "xi_checkpoints": 4,
+    # rollout mode: a push reaches a neighbour's return only after a few steps (none within
+    # 3, by rollouts), and over 20 steps it reaches carts two away as well (6 carts, seed 0:
+    # f1 0.714 at 20, 1.0 at 10)
+    "rollout_horizon": 10,
+}
+
 
 @dataclass(frozen=True)
 class MultiCartPoleConfig:

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 
 from groundwork.configs import config_from_overrides, lookup, positive_int
 from groundwork.errors import InvalidInput
+from locfacmac.envs import bcn, hallway, multi_cartpole
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.bcn import BCN, BCNConfig
 from locfacmac.envs.hallway import Hallway, HallwayConfig
@@ -17,18 +19,27 @@ from locfacmac.envs.multi_cartpole import MultiCartPole, MultiCartPoleConfig
 
 @dataclass(frozen=True)
 class EnvSpec:
+    """A registered environment.  ``train_defaults`` and ``discover_defaults`` are settings
+    of ``locfac train`` and ``locfac discover`` that suit this env (the paper's per-env
+    column, and what discovery measured), applied beneath whatever the user sets."""
+
     name: str
     config_class: type
     env_class: type[VecEnv]
     summary: str
+    train_defaults: Mapping[str, Any] = field(default_factory=dict)
+    discover_defaults: Mapping[str, Any] = field(default_factory=dict)
 
 
 ENVS: dict[str, EnvSpec] = {
     spec.name: spec
     for spec in (
-        EnvSpec("hallway", HallwayConfig, Hallway, "group hallway: groups must reach the goal together"),
-        EnvSpec("multi_cartpole", MultiCartPoleConfig, MultiCartPole, "cart-poles on one track joined by springs"),
-        EnvSpec("bcn", BCNConfig, BCN, "bounded cooperative navigation: robots in overlapping regions cover landmarks"),
+        EnvSpec("hallway", HallwayConfig, Hallway, "group hallway: groups must reach the goal together",
+                hallway.TRAIN_DEFAULTS, hallway.DISCOVER_DEFAULTS),
+        EnvSpec("multi_cartpole", MultiCartPoleConfig, MultiCartPole, "cart-poles on one track joined by springs",
+                multi_cartpole.TRAIN_DEFAULTS, multi_cartpole.DISCOVER_DEFAULTS),
+        EnvSpec("bcn", BCNConfig, BCN, "bounded cooperative navigation: robots in overlapping regions cover landmarks",
+                bcn.TRAIN_DEFAULTS),
     )
 }  # fmt: skip
 

@@ -49,7 +49,7 @@ def tour(out: str | Path, num_envs: int = 1024, steps: int = 600, seed: int = 0,
         env = make_env(name, num_envs=num_envs, seed=seed)
         stats = run_policy(env, steps)
         graph = env.true_graph()
-        groups = getattr(env, "reward_groups", None)
+        groups = env.reward_groups
         gif = render_episode(make_env(name, num_envs=1, seed=seed), out / f"{name}.gif",
                              show_progress=show_progress)  # fmt: skip
         png = draw_graph(graph, out / f"{name}_graph.png", f"{name}: true dependency graph", groups)

@@ -1,25 +1,53 @@
-"""The two learners every algorithm is a configuration of (see ``locfacmac.algorithms``)."""
+"""The learners every algorithm is a configuration of, and their registry.
+
+A learner is one module: a narrow config of the fields it reads (a subclass of
+:class:`~locfacmac.learners.common.LearnerConfig`) and a class meeting the
+:class:`~locfacmac.learners.protocol.Learner` protocol.  Adding one is that module and a
+row of :data:`LEARNERS` (ARCHITECTURE.md, "Learners").
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
+from groundwork.configs import config_from_fields, lookup
 from locfacmac.algorithms import algorithm
-from locfacmac.learners.actor_critic import ActorCriticLearner
-from locfacmac.learners.common import TaskSpec
-from locfacmac.learners.value import ValueLearner
-from locfacmac.train_config import TrainConfig
+from locfacmac.learners.actor_critic import ActorCriticConfig, ActorCriticLearner
+from locfacmac.learners.common import LearnerConfig, TaskSpec
+from locfacmac.learners.protocol import Learner
+from locfacmac.learners.value import ValueConfig, ValueLearner
 
-Learner = ValueLearner | ActorCriticLearner
-LEARNER_CLASSES: dict[str, type[ValueLearner] | type[ActorCriticLearner]] = {
-    "value": ValueLearner,
-    "actor_critic": ActorCriticLearner,
+
+@dataclass(frozen=True)
+class LearnerKind:
+    """A registered learner: its config, its class, and the training settings whose default
+    depends on it (applied beneath the env's and the user's own)."""
+
+    config_class: type[LearnerConfig]
+    learner_class: type
+    train_defaults: Mapping[str, Any]
+
+
+LEARNERS: dict[str, LearnerKind] = {
+    # At the table's soft target rate of 0.5 the value learner's targets trail its online nets
+    # by about one update and QMIX diverged (mean Q 318 against returns of at most 2 on a 2x2
+    # hallway); 0.01 is a lag of about 100 updates, like PyMARL's QMIX.
+    "value": LearnerKind(ValueConfig, ValueLearner, {"target_update_rate": 0.01}),
+    "actor_critic": LearnerKind(ActorCriticConfig, ActorCriticLearner, {"target_update_rate": 0.5}),
 }
 
 
-def build_learner(task: TaskSpec, config: TrainConfig) -> Learner:
+def learner_kind(name: str) -> LearnerKind:
+    return lookup(LEARNERS, name, "learner")
+
+
+def build_learner(task: TaskSpec, config: Any) -> Learner:
+    """The learner of ``config.alg`` (a ``TrainConfig``), built from the fields it reads."""
     spec = algorithm(config.alg)
-    return LEARNER_CLASSES[spec.learner](task, config, spec.mixer)
+    kind = learner_kind(spec.learner)
+    return kind.learner_class(task, config_from_fields(kind.config_class, config, mixer=spec.mixer))
 
 
 def learner_state(learner: Learner) -> dict[str, Any]:
@@ -37,5 +65,5 @@ def load_learner_state(learner: Learner, state: dict[str, Any], weights_only: bo
             optimiser.load_state_dict(state[name])
 
 
-__all__ = ["ActorCriticLearner", "Learner", "TaskSpec", "ValueLearner", "build_learner", "learner_state",
-           "load_learner_state"]  # fmt: skip
+__all__ = ["LEARNERS", "ActorCriticLearner", "Learner", "LearnerKind", "TaskSpec", "ValueLearner",
+           "build_learner", "learner_kind", "learner_state", "load_learner_state"]  # fmt: skip

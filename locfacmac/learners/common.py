@@ -1,8 +1,10 @@
-"""What both learners share: the task they are built for, agent inputs, block rewards,
-the masked per-block TD loss, optimisers and soft target updates (paper Algorithm 1)."""
+"""What the learners share: the task they are built for, their common settings, agent
+inputs, block rewards and TD targets, the per-block TD loss, and the networks-with-targets
+wiring of a gradient step plus a soft target update (paper Algorithm 1)."""
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -12,7 +14,8 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from groundwork.errors import TrainingDiverged
-from locfacmac.buffer import flat_rows
+from locfacmac.buffer import EpisodeBatch, flat_rows
+from locfacmac.td import td_lambda_targets
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,25 @@ class TaskSpec:
     def input_dim(self, agent_id: bool) -> int:
         """Per-agent input of the recurrent nets: observation, last action, optional id."""
         return self.obs_dim + self.n_actions + (self.n_agents if agent_id else 0)
+
+
+@dataclass(frozen=True)
+class LearnerConfig:
+    """The settings every learner reads, taken by name from the run's ``TrainConfig``
+    (``groundwork.configs.config_from_fields``); ``mixer`` comes from the algorithm."""
+
+    mixer: str  # "qmix" (monotonic hypernetwork mixer) or "sum"
+    gamma: float
+    td_lambda: float
+    target_update_rate: float
+    critic_lr: float  # the value learner's agent nets and mixers; the actor-critic's critics and mixers
+    optimiser: str
+    grad_norm_clip: float
+    hidden: int
+    mixing_embed: int
+    hypernet_embed: int
+    share_params: bool
+    agent_id: bool
 
 
 def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:
@@ -101,6 +123,13 @@ class Steps:
         return out.index_copy(0, self.reached, values).view(self.B, self.T + 1, *values.shape[1:])
 
 
+def td_targets(batch: EpisodeBatch, values: Tensor, member: Tensor, config: LearnerConfig) -> Tensor:
+    """Per-block TD(lambda) targets ``[B, T, K]`` from the block rewards ``r_J`` and the target
+    networks' ``values [B, T+1, K]`` (see ``locfacmac.td``)."""
+    rewards = block_rewards(batch.rewards, member)  # [B, T, K]
+    return td_lambda_targets(rewards, batch.terminated, batch.mask, values, config.gamma, config.td_lambda)
+
+
 def block_td_loss(q: Tensor, targets: Tensor) -> Tensor:
     """``E_D[sum_J (y_J - Q_J)^2]`` over real steps: ``q``, ``targets [V, K]``."""
     return ((q - targets.detach()) ** 2).sum(-1).mean()
@@ -132,9 +161,48 @@ def apply_gradients(loss: Tensor, name: str, optimiser: torch.optim.Optimizer,
 @torch.no_grad()
 def soft_update(target: nn.Module, online: nn.Module, rate: float) -> None:
     """``theta' <- theta' + rate * (theta - theta')`` (the table's soft update, rate 0.5)."""
-    t_params, o_params = list(target.parameters()), list(online.parameters())
-    if t_params:  # the sum mixer has no parameters
-        torch._foreach_lerp_(t_params, o_params, rate)
+    for t, o in zip(target.parameters(), online.parameters()):
+        t.lerp_(o, rate)
+
+
+class TrainedNets:
+    """Online networks trained by one optimiser, each with a frozen target copy that follows
+    it by a soft update: the wiring every learner is made of.
+
+    ``modules()`` names the nets and ``target_<name>`` their copies; the optimiser is
+    ``optimiser_name`` in ``optimisers()`` (the names a checkpoint is saved under)."""
+
+    def __init__(
+        self,
+        nets: dict[str, nn.Module],
+        *,
+        optimiser_name: str,
+        kind: str,
+        lr: float,
+        clip: float,
+        target_rate: float,
+    ) -> None:
+        self.nets = nets
+        self.targets = {name: copy.deepcopy(net).requires_grad_(False) for name, net in nets.items()}
+        self.params = [p for net in nets.values() for p in net.parameters()]
+        self.optimiser = make_optimiser(self.params, kind, lr)
+        self.optimiser_name, self.clip, self.target_rate = optimiser_name, clip, target_rate
+
+    def step(self, loss: Tensor, what: str) -> float:
+        """One gradient step of ``loss`` on these nets only; its value (see :func:`apply_gradients`)."""
+        self.optimiser.zero_grad(set_to_none=True)
+        return apply_gradients(loss, what, self.optimiser, self.params, self.clip)
+
+    def follow(self) -> None:
+        """Soft-update every target copy towards its online net."""
+        for name, net in self.nets.items():
+            soft_update(self.targets[name], net, self.target_rate)
+
+    def modules(self) -> dict[str, nn.Module]:
+        return {**self.nets, **{f"target_{name}": target for name, target in self.targets.items()}}
+
+    def optimisers(self) -> dict[str, torch.optim.Optimizer]:
+        return {self.optimiser_name: self.optimiser}
 
 
 def straight_through_gumbel(logits: Tensor, temperature: float, generator: torch.Generator) -> Tensor:
