@@ -33,11 +33,22 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--num-envs", type=int, default=4)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any other discovery setting for both modes, e.g. --set pair_policy=greedy")  # fmt: skip
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other discovery setting for both modes, e.g. --set pair_policy=greedy",
+    )
     args = parser.parse_args()
-    base = {"env": args.env, "env_args": json.loads(args.env_args), "steps": args.steps,
-            "num_envs": args.num_envs, "seed": args.seed, **parse_pairs(args.set, "--set")}  # fmt: skip
+    base = {
+        "env": args.env,
+        "env_args": json.loads(args.env_args),
+        "steps": args.steps,
+        "num_envs": args.num_envs,
+        "seed": args.seed,
+        **parse_pairs(args.set, "--set"),
+    }
     # one-time costs of the process (torch imports its compiler on the first optimiser) go
     # to a throwaway run, not to whichever mode happens to be timed first
     discover(discover_config({**base, "steps": 1, "mode": "batched"}), show_progress=False)
@@ -49,15 +60,21 @@ def main() -> None:
     rho_raw = spearmanr(batched.raw[off], sequential.raw[off]).statistic
     ratio = sequential.wall_s / batched.wall_s
     print(f"{args.env} {args.env_args}: {n * (n - 1)} pairs, {args.steps} env steps per pair")
-    print(f"batched {batched.wall_s:.1f} s, sequential {sequential.wall_s:.1f} s: {ratio:.1f}x "
-          f"({'meets' if ratio >= 10 else 'MISSES'} the 10x goal)")  # fmt: skip
+    print(
+        f"batched {batched.wall_s:.1f} s, sequential {sequential.wall_s:.1f} s: {ratio:.1f}x "
+        f"({'meets' if ratio >= 10 else 'MISSES'} the 10x goal)"
+    )
     config = discover_config(base)
-    print(f"Spearman rank correlation of the two xi matrices ({config.normalise} normalisation): {rho:.3f} "
-          f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal); before normalisation {rho_raw:.3f}")  # fmt: skip
+    print(
+        f"Spearman rank correlation of the two xi matrices ({config.normalise} normalisation): {rho:.3f} "
+        f"({'meets' if rho >= 0.8 else 'MISSES'} the 0.8 goal); before normalisation {rho_raw:.3f}"
+    )
     rollout = discover(discover_config({**base, "mode": "rollout"}), show_progress=False)
-    print(f"rollout (no critics) {rollout.wall_s:.1f} s; Spearman of its xi with batched "
-          f"{spearmanr(rollout.xi[off], batched.xi[off]).statistic:.3f}, with sequential "
-          f"{spearmanr(rollout.xi[off], sequential.xi[off]).statistic:.3f}")  # fmt: skip
+    print(
+        f"rollout (no critics) {rollout.wall_s:.1f} s; Spearman of its xi with batched "
+        f"{spearmanr(rollout.xi[off], batched.xi[off]).statistic:.3f}, with sequential "
+        f"{spearmanr(rollout.xi[off], sequential.xi[off]).statistic:.3f}"
+    )
 
 
 if __name__ == "__main__":

@@ -41,8 +41,11 @@ def one_seed(overrides: dict, seed: int) -> dict[str, float]:
     found = discover(config, show_progress=False)
     truth = make_env(config.env, **config.env_args).true_graph()
     xi, graph, _ = discovered_graph(found.xi, config)
-    return {**recovery(xi, graph, truth), "within_across": within_across(xi, list(truth.edges())),
-            "wall_s": found.wall_s}  # fmt: skip
+    return {
+        **recovery(xi, graph, truth),
+        "within_across": within_across(xi, list(truth.edges())),
+        "wall_s": found.wall_s,
+    }
 
 
 def main() -> None:
@@ -51,13 +54,24 @@ def main() -> None:
     parser.add_argument("--env-args", default="{}", help="JSON overrides of the env")
     parser.add_argument("--mode", default="batched")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="any other discovery setting, e.g. --set rollout_states=1024")  # fmt: skip
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other discovery setting, e.g. --set rollout_states=1024",
+    )
     args = parser.parse_args()
-    overrides = {"env": args.env, "env_args": json.loads(args.env_args), "mode": args.mode,
-                 **parse_pairs(args.set, "--set")}  # fmt: skip
-    print(f"{args.env} {args.env_args} mode {args.mode} {' '.join(args.set)}; "
-          f"{platform.processor() or platform.machine()}")  # fmt: skip
+    overrides = {
+        "env": args.env,
+        "env_args": json.loads(args.env_args),
+        "mode": args.mode,
+        **parse_pairs(args.set, "--set"),
+    }
+    print(
+        f"{args.env} {args.env_args} mode {args.mode} {' '.join(args.set)}; "
+        f"{platform.processor() or platform.machine()}"
+    )
     print(f"{'seed':>4}" + "".join(f"{c:>15}" for c in COLUMNS))
     rows = []
     for seed in args.seeds:

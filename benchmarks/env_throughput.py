@@ -38,10 +38,19 @@ def per_copy_envs(env, count: int) -> list:
             for i in range(count)
         ]
     return [
-        BCNCopy(cfg.rows, cfg.cols, cfg.region_size, cfg.overlap, cfg.cover_radius, cfg.accel,
-                cfg.max_speed, cfg.episode_limit, seed=i)
+        BCNCopy(
+            cfg.rows,
+            cfg.cols,
+            cfg.region_size,
+            cfg.overlap,
+            cfg.cover_radius,
+            cfg.accel,
+            cfg.max_speed,
+            cfg.episode_limit,
+            seed=i,
+        )
         for i in range(count)
-    ]  # fmt: skip
+    ]
 
 
 def median_rate(run_block, steps_per_block: int, copies: int, repeats: int) -> float:
@@ -105,8 +114,10 @@ def main() -> None:
     parser.add_argument("--block-seconds", type=float, default=0.4)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    print(f"torch {torch.__version__}, 1 thread, {platform.processor() or platform.machine()}, "
-          f"median of {args.repeats} blocks")  # fmt: skip
+    print(
+        f"torch {torch.__version__}, 1 thread, {platform.processor() or platform.machine()}, "
+        f"median of {args.repeats} blocks"
+    )
     print(f"{'env':<15}{'B':>6}{'vectorised/s':>16}{'per-copy/s':>14}{'ratio':>9}")
     verdicts = []
     for name in args.envs:

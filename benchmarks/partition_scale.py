@@ -51,8 +51,11 @@ def main() -> None:
         start = time.perf_counter()
         propose(a, hop_graph=threshold_graph(a, Threshold.parse("otsu"))[0])
         sparse = time.perf_counter() - start
-        print(f"{n:>5}" + "".join(f"{t:>14.2f}s" for t in times) + f"{total:>14.2f}s{sparse:>14.2f}s"
-              f"  ({len(candidates)} candidates)", flush=True)  # fmt: skip
+        print(
+            f"{n:>5}" + "".join(f"{t:>14.2f}s" for t in times) + f"{total:>14.2f}s{sparse:>14.2f}s"
+            f"  ({len(candidates)} candidates)",
+            flush=True,
+        )
         if n == 200:
             print(
                 f"goal: N = 200 with every proposer in <= 30 s: {total:.1f} s ({'meets' if total <= 30 else 'MISSES'})"

@@ -141,8 +141,9 @@ class MultiCartPoleCopy:
 
 
 class BCNCopy:
-    def __init__(self, rows, cols, region_size, overlap, cover_radius, accel, max_speed,
-                 episode_limit, seed=0):  # fmt: skip
+    def __init__(
+        self, rows, cols, region_size, overlap, cover_radius, accel, max_speed, episode_limit, seed=0
+    ):
         self.n, self.rows, self.cols = rows * cols, rows, cols
         stride = region_size - overlap
         self.low = [((i % cols) * stride, (i // cols) * stride) for i in range(self.n)]
@@ -179,9 +180,10 @@ class BCNCopy:
         rewards = [0.0] * self.n
         for lx, ly in self.landmarks:
             covering = [
-                j for j in range(self.n)
+                j
+                for j in range(self.n)
                 if math.hypot(self.state[j][0] - lx, self.state[j][1] - ly) <= self.radius
-            ]  # fmt: skip
+            ]
             for j in covering:
                 rewards[j] += 1.0 / len(covering)
         self.t += 1
@@ -194,16 +196,27 @@ class BCNCopy:
             lx, ly = self.low[i]
             half = self.size / 2
             mx, my = self.landmarks[i]
-            row = [(x - lx - half) / half, (y - ly - half) / half, vx, vy,
-                   (mx - x) / self.size, (my - y) / self.size]  # fmt: skip
+            row = [
+                (x - lx - half) / half,
+                (y - ly - half) / half,
+                vx,
+                vy,
+                (mx - x) / self.size,
+                (my - y) / self.size,
+            ]
             r, c = divmod(i, self.cols)
             for dr, dc in NEIGHBOUR_OFFSETS:
                 if 0 <= r + dr < self.rows and 0 <= c + dc < self.cols:
                     j = (r + dr) * self.cols + c + dc
                     ox, oy = self.state[j][0], self.state[j][1]
                     nx_, ny_ = self.landmarks[j]
-                    row += [(ox - x) / self.size, (oy - y) / self.size,
-                            (nx_ - x) / self.size, (ny_ - y) / self.size, 1.0]  # fmt: skip
+                    row += [
+                        (ox - x) / self.size,
+                        (oy - y) / self.size,
+                        (nx_ - x) / self.size,
+                        (ny_ - y) / self.size,
+                        1.0,
+                    ]
                 else:
                     row += [0.0] * 5
             obs.append(row)

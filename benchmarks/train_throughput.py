@@ -59,8 +59,9 @@ def timed(fn, repeats: int) -> float:
 
 def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: int, threads: int) -> dict:
     """(a) in this process: median env-steps/s over blocks of ``iterations`` iterations."""
-    config = resolve_train_config({"env": env, "alg": alg, "num_envs": num_envs, "buffer_episodes": 1000,
-                                   "threads": threads})  # fmt: skip
+    config = resolve_train_config(
+        {"env": env, "alg": alg, "num_envs": num_envs, "buffer_episodes": 1000, "threads": threads}
+    )
     run = build_run(config)
     actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
     counted = [0]
@@ -86,21 +87,39 @@ def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: i
         start = time.perf_counter()
         block()
         rates.append(counted[0] / (time.perf_counter() - start))
-    return {"env": env, "alg": alg, "num_envs": num_envs, "steps_per_s": statistics.median(rates),
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # fmt: skip
+    return {
+        "env": env,
+        "alg": alg,
+        "num_envs": num_envs,
+        "steps_per_s": statistics.median(rates),
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
 
 
 def full_run_rate(steps: int, num_envs: int, threads: int) -> dict:
     """A real ``train()`` run (logging, greedy tests, checkpoints) of locfacmac on the 12-agent hallway."""
-    config = resolve_train_config({"env": "hallway", "alg": "locfacmac", "steps": steps, "num_envs": num_envs,
-                                   "threads": threads,
-                                   "log_interval": max(steps // 5, 1), "checkpoint_interval": steps})  # fmt: skip
+    config = resolve_train_config(
+        {
+            "env": "hallway",
+            "alg": "locfacmac",
+            "steps": steps,
+            "num_envs": num_envs,
+            "threads": threads,
+            "log_interval": max(steps // 5, 1),
+            "checkpoint_interval": steps,
+        }
+    )
     with tempfile.TemporaryDirectory() as out:
         start = time.perf_counter()
         result = train(config, out, show_progress=False)
         wall = time.perf_counter() - start
-    return {"steps": result.t_env, "wall_s": wall, "steps_per_s": result.t_env / wall, "updates": result.updates,
-            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}  # fmt: skip
+    return {
+        "steps": result.t_env,
+        "wall_s": wall,
+        "steps_per_s": result.t_env / wall,
+        "updates": result.updates,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
 
 
 def in_subprocess(args: list[str], threads: int) -> dict:
@@ -167,8 +186,10 @@ def main() -> None:
         print(json.dumps(full_run_rate(args.full_steps, args.full, args.threads)))
         return
 
-    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
-          f"torch {torch.__version__}; medians of {args.repeats} blocks")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch thread(s), "
+        f"torch {torch.__version__}; medians of {args.repeats} blocks"
+    )
     envs = ("hallway",) if args.quick else ENVS
     algs = ("locfacmac", "facmac", "qmix") if args.quick else tuple(ALGORITHMS)
     print("\n(a) end-to-end training env-steps/s (collect num_envs episodes + one update), and (d) peak RSS")
@@ -177,8 +198,19 @@ def main() -> None:
     for env in envs:
         for alg in algs:
             for n in (8, 32) if env == "hallway" else (8,):
-                r = in_subprocess(["--one", env, alg, str(n), "--repeats", str(args.repeats),
-                                   "--iterations", str(args.iterations)], args.threads)  # fmt: skip
+                r = in_subprocess(
+                    [
+                        "--one",
+                        env,
+                        alg,
+                        str(n),
+                        "--repeats",
+                        str(args.repeats),
+                        "--iterations",
+                        str(args.iterations),
+                    ],
+                    args.threads,
+                )
                 print(
                     f"{env:<15}{alg:<11}{n:>9}{r['steps_per_s']:>13,.0f}{r['peak_rss_mb']:>9,.0f}", flush=True
                 )
@@ -186,23 +218,31 @@ def main() -> None:
                     headline[n] = r["steps_per_s"]
     for n in (8, 32):
         r = in_subprocess(["--full", str(n), "--full-steps", str(args.full_steps)], args.threads)
-        print(f"train() locfacmac hallway num_envs={n}: {r['steps']} env steps in {r['wall_s']:.1f} s = "
-              f"{r['steps_per_s']:,.0f} env-steps/s ({r['updates']} updates), peak {r['peak_rss_mb']:,.0f} MB")  # fmt: skip
+        print(
+            f"train() locfacmac hallway num_envs={n}: {r['steps']} env steps in {r['wall_s']:.1f} s = "
+            f"{r['steps_per_s']:,.0f} env-steps/s ({r['updates']} updates), peak {r['peak_rss_mb']:,.0f} MB"
+        )
         headline[f"train() {n}"] = r["steps_per_s"]
     for key, rate in headline.items():
         verdict = "meets" if rate >= GOAL_STEPS_PER_S else "MISSES"
-        print(f"goal >= {GOAL_STEPS_PER_S} env-steps/s for locfacmac on 12-agent hallway, num_envs {key}: "
-              f"{rate:,.0f} ({verdict})")  # fmt: skip
+        print(
+            f"goal >= {GOAL_STEPS_PER_S} env-steps/s for locfacmac on 12-agent hallway, num_envs {key}: "
+            f"{rate:,.0f} ({verdict})"
+        )
 
     print("\n(b) 12 block mixers, N = 12, forward+backward, by rows (steps) per call")
     for rows in (64, 320, 1700, 3200):
         batched, looped = mixer_ratio(args.repeats, rows)
         ratio = looped / batched
-        print(f"  {rows:>5} rows: batched {batched * 1e3:.2f} ms, loop over 12 modules {looped * 1e3:.2f} ms: "
-              f"{ratio:.1f}x ({'meets' if ratio >= GOAL_MIXER_RATIO else 'MISSES'} the {GOAL_MIXER_RATIO:.0f}x goal)")  # fmt: skip
+        print(
+            f"  {rows:>5} rows: batched {batched * 1e3:.2f} ms, loop over 12 modules {looped * 1e3:.2f} ms: "
+            f"{ratio:.1f}x ({'meets' if ratio >= GOAL_MIXER_RATIO else 'MISSES'} the {GOAL_MIXER_RATIO:.0f}x goal)"
+        )
     batched, looped = agents_ratio(args.repeats)
-    print(f"(c) 12 recurrent agent nets, 64 episodes x 30 steps, unroll forward+backward: batched "
-          f"{batched * 1e3:.1f} ms, loop over 12 modules {looped * 1e3:.1f} ms: {looped / batched:.1f}x")  # fmt: skip
+    print(
+        f"(c) 12 recurrent agent nets, 64 episodes x 30 steps, unroll forward+backward: batched "
+        f"{batched * 1e3:.1f} ms, loop over 12 modules {looped * 1e3:.1f} ms: {looped / batched:.1f}x"
+    )
 
 
 if __name__ == "__main__":

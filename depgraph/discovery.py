@@ -151,17 +151,34 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
 
 def learner_run(config: DiscoverConfig, seed: int) -> Run:
     """Independent Q-learners (the value learner over singleton blocks, kappa 0)."""
-    train_config = resolve_train_config({
-        "env": config.env, "env_args": config.env_args, "alg": "iql", "seed": seed, "num_envs": config.num_envs,
-        "batch_size": config.batch_size, "critic_lr": config.lr, "buffer_episodes": config.buffer_episodes,
-        "epsilon_anneal_steps": config.epsilon_anneal_steps, "epsilon_finish": config.epsilon_finish,
-        "threads": config.threads, "test_episodes": 1, "gamma": config.gamma,
-    })  # fmt: skip
+    train_config = resolve_train_config(
+        {
+            "env": config.env,
+            "env_args": config.env_args,
+            "alg": "iql",
+            "seed": seed,
+            "num_envs": config.num_envs,
+            "batch_size": config.batch_size,
+            "critic_lr": config.lr,
+            "buffer_episodes": config.buffer_episodes,
+            "epsilon_anneal_steps": config.epsilon_anneal_steps,
+            "epsilon_finish": config.epsilon_finish,
+            "threads": config.threads,
+            "test_episodes": 1,
+            "gamma": config.gamma,
+        }
+    )
     run = build_run(train_config)
     if config.reward_reserve:
         env = run.env
-        buffer = EpisodeBuffer(config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim,
-                               reserve=int(config.reward_reserve * config.buffer_episodes))  # fmt: skip
+        buffer = EpisodeBuffer(
+            config.buffer_episodes,
+            env.episode_limit,
+            env.n_agents,
+            env.obs_dim,
+            env.state_dim,
+            reserve=int(config.reward_reserve * config.buffer_episodes),
+        )
         run = dataclasses.replace(run, buffer=buffer)
     return run
 
@@ -172,8 +189,15 @@ def pair_inputs(batch: EpisodeBatch, inputs: Tensor, last_action: bool) -> Tenso
 
 
 @torch.no_grad()
-def pair_targets(run: Run, target: PairCritics, batch: EpisodeBatch, steps: Steps, inputs: Tensor,
-                 policy: str = "greedy", last_action: bool = True) -> Tensor:  # fmt: skip
+def pair_targets(
+    run: Run,
+    target: PairCritics,
+    batch: EpisodeBatch,
+    steps: Steps,
+    inputs: Tensor,
+    policy: str = "greedy",
+    last_action: bool = True,
+) -> Tensor:
     """``y [P, V]``: agent i's local reward plus the discounted target q_i^j at the next
     step, where i and j take their independent learners' greedy actions (``policy``
     "greedy") or the mean over all their action pairs ("uniform": the value of uniformly
@@ -295,8 +319,9 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     pairs = ordered_pairs(n)
     start = time.perf_counter()
     if config.mode == "rollout":
-        budget = rollout_steps(n, probe.n_actions, config.rollout_states, config.rollout_repeats,
-                               config.rollout_horizon)  # fmt: skip
+        budget = rollout_steps(
+            n, probe.n_actions, config.rollout_states, config.rollout_repeats, config.rollout_horizon
+        )
         taken = [0]
         with progress_bar(budget, f"discover {config.env} (rollout)", show_progress, unit="step") as bar:
 
@@ -304,8 +329,16 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 taken[0] += k
                 bar.update(k)
 
-            xi = rollout_xi(config.env, config.env_args, config.seed, config.rollout_states, config.rollout_repeats,
-                            config.rollout_horizon, config.gamma, advance)  # fmt: skip
+            xi = rollout_xi(
+                config.env,
+                config.env_args,
+                seed=config.seed,
+                states=config.rollout_states,
+                repeats=config.rollout_repeats,
+                horizon=config.rollout_horizon,
+                gamma=config.gamma,
+                advance=advance,
+            )
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
     budget = config.steps * len(runs)

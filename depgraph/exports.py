@@ -73,8 +73,11 @@ def edge_index(graph: nx.Graph) -> dict[str, object]:
     src = [u for u, v, _ in edges] + [v for u, v, _ in edges]
     dst = [v for u, v, _ in edges] + [u for u, v, _ in edges]
     weights = [w for *_, w in edges] * 2
-    return {"edge_index": torch.tensor([src, dst], dtype=torch.long).view(2, -1),
-            "edge_weight": torch.tensor(weights, dtype=torch.float64), "num_nodes": graph.number_of_nodes()}  # fmt: skip
+    return {
+        "edge_index": torch.tensor([src, dst], dtype=torch.long).view(2, -1),
+        "edge_weight": torch.tensor(weights, dtype=torch.float64),
+        "num_nodes": graph.number_of_nodes(),
+    }
 
 
 def load_graph(path: str | Path, n_agents: int | None = None) -> nx.Graph:

@@ -50,8 +50,13 @@ class PairCritics(nn.Module):
         self.register_buffer("pairs", pairs.clone())
         P, A = pairs.shape[0], n_actions
         self.n_actions = A
-        self.layers = nn.ModuleList([GroupedLinear(P, 2 * input_dim, hidden), GroupedLinear(P, hidden, hidden),
-                                     GroupedLinear(P, hidden, A * A)])  # fmt: skip
+        self.layers = nn.ModuleList(
+            [
+                GroupedLinear(P, 2 * input_dim, hidden),
+                GroupedLinear(P, hidden, hidden),
+                GroupedLinear(P, hidden, A * A),
+            ]
+        )
         with torch.no_grad():  # start with no dependence on a_j: xi grows only where the data puts it
             self.layers[2].weight.zero_()
             self.layers[2].bias.zero_()

@@ -34,8 +34,15 @@ def draw_heatmap(xi: np.ndarray, truth: nx.Graph, path: str | Path, title: str) 
         for i in range(n):
             for j in range(n):
                 if i != j:
-                    ax.text(j, i, f"{xi[i, j]:.2g}", ha="center", va="center", fontsize=6,
-                            color="black" if xi[i, j] > 0.6 * top else "white")  # fmt: skip
+                    ax.text(
+                        j,
+                        i,
+                        f"{xi[i, j]:.2g}",
+                        ha="center",
+                        va="center",
+                        fontsize=6,
+                        color="black" if xi[i, j] > 0.6 * top else "white",
+                    )
     for u, v in truth.edges:
         for a, b in ((u, v), (v, u)):
             ax.add_patch(Rectangle((b - 0.5, a - 0.5), 1, 1, fill=False, edgecolor="#ff4136", linewidth=1.6))
@@ -57,8 +64,9 @@ def discovered_graph(xi: np.ndarray, config: DiscoverConfig) -> tuple[np.ndarray
     return sym, graph, used
 
 
-def write_discovery(out: str | Path, config: DiscoverConfig, found: Discovery, truth: nx.Graph,
-                    groups: Any = None) -> dict[str, Any]:  # fmt: skip
+def write_discovery(
+    out: str | Path, config: DiscoverConfig, found: Discovery, truth: nx.Graph, *, groups: Any = None
+) -> dict[str, Any]:
     """Threshold ``found.xi`` and write every output file into ``out``; returns discovery.json's content."""
     out = Path(out)
     sym, graph, used = discovered_graph(found.xi, config)

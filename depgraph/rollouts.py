@@ -58,8 +58,17 @@ def rollout_steps(n_agents: int, n_actions: int, states: int, repeats: int, hori
     return states * n_agents * repeats * n_actions * n_actions * horizon
 
 
-def rollout_xi(env_name: str, env_args: dict, seed: int, states: int, repeats: int, horizon: int,
-               gamma: float, advance: Callable[[int], None] | None = None) -> np.ndarray:  # fmt: skip
+def rollout_xi(
+    env_name: str,
+    env_args: dict,
+    *,
+    seed: int,
+    states: int,
+    repeats: int,
+    horizon: int,
+    gamma: float,
+    advance: Callable[[int], None] | None = None,
+) -> np.ndarray:
     """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * n_actions`` worlds
     per state and intervened agent, ``horizon`` steps discounted by ``gamma``.
     ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
@@ -77,8 +86,9 @@ def rollout_xi(env_name: str, env_args: dict, seed: int, states: int, repeats: i
             rows = torch.arange(lo, min(lo + chunk, states))
             S = len(rows)
             if S not in envs:
-                envs[S] = make_env(env_name, num_envs=S * per_state, seed=seed, autoreset_mode="disabled",
-                                   **env_args)  # fmt: skip
+                envs[S] = make_env(
+                    env_name, num_envs=S * per_state, seed=seed, autoreset_mode="disabled", **env_args
+                )
             env = envs[S]
             env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
             first, returns = intervened_returns(env, j, S, worlds, horizon, gamma, generator, advance)
@@ -88,8 +98,16 @@ def rollout_xi(env_name: str, env_args: dict, seed: int, states: int, repeats: i
     return xi
 
 
-def intervened_returns(env: VecEnv, j: int, S: int, worlds: int, horizon: int, gamma: float,
-                       generator: torch.Generator, advance: Callable[[int], None] | None) -> tuple[Tensor, Tensor]:  # fmt: skip
+def intervened_returns(
+    env: VecEnv,
+    j: int,
+    S: int,
+    worlds: int,
+    horizon: int,
+    gamma: float,
+    generator: torch.Generator,
+    advance: Callable[[int], None] | None,
+) -> tuple[Tensor, Tensor]:
     """Roll ``env`` (``S`` states x ``worlds`` x each a_j, in that order) ``horizon`` steps.
 
     Returns the first actions ``[S, W, N]`` (each agent takes every value ``W / A``

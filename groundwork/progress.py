@@ -39,8 +39,11 @@ class LineProgress:
         done = f"{self.n}/{self.total} ({100 * self.n / self.total:.0f}%)" if self.total else f"{self.n}"
         rate = self.n / elapsed if elapsed > 0 else 0.0
         extra = f", {self.postfix}" if self.postfix else ""
-        print(f"{self.desc}: {done}, {rate:,.0f} {self.unit}/s, {elapsed:.0f} s{extra}",
-              file=sys.stderr, flush=True)  # fmt: skip
+        print(
+            f"{self.desc}: {done}, {rate:,.0f} {self.unit}/s, {elapsed:.0f} s{extra}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def __enter__(self) -> LineProgress:
         return self
@@ -53,8 +56,15 @@ def progress_bar(total: int | None, desc: str, enabled: bool = True, unit: str =
     """A tqdm bar on stderr when it is a terminal; plain periodic lines when it is not."""
     if enabled and not sys.stderr.isatty():
         return LineProgress(total, desc, unit)
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, mininterval=0.2,
-                disable=not enabled)  # fmt: skip
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit=unit,
+        file=sys.stderr,
+        dynamic_ncols=True,
+        mininterval=0.2,
+        disable=not enabled,
+    )
 
 
 def progress(items: Iterable[T], desc: str, enabled: bool = True, total: int | None = None) -> Iterator[T]:

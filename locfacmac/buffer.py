@@ -39,8 +39,14 @@ class EpisodeBatch:
         """The same episodes cut to the longest one among them."""
         T = int(self.mask.sum(1).max().item()) if self.size else 0
         T = max(T, 1)
-        return EpisodeBatch(self.obs[:, : T + 1], self.state[:, : T + 1], self.actions[:, :T],
-                            self.rewards[:, :T], self.terminated[:, :T], self.mask[:, :T])  # fmt: skip
+        return EpisodeBatch(
+            self.obs[:, : T + 1],
+            self.state[:, : T + 1],
+            self.actions[:, :T],
+            self.rewards[:, :T],
+            self.terminated[:, :T],
+            self.mask[:, :T],
+        )
 
 
 Act = Callable[[Tensor, Tensor, int], Tensor]
@@ -88,7 +94,14 @@ class EpisodeBuffer:
     learned from."""
 
     def __init__(
-        self, capacity: int, episode_limit: int, n_agents: int, obs_dim: int, state_dim: int, reserve: int = 0
+        self,
+        capacity: int,
+        episode_limit: int,
+        n_agents: int,
+        obs_dim: int,
+        state_dim: int,
+        *,
+        reserve: int = 0,
     ) -> None:
         C, T, N = capacity, episode_limit, n_agents
         self.capacity = capacity

@@ -40,8 +40,10 @@ class Evaluation:
     returns: tuple[float, ...]
 
     def describe(self) -> str:
-        return (f"greedy return over {self.episodes} episodes: {self.mean:.4g} "
-                f"(95% CI {self.low:.4g} to {self.high:.4g})")  # fmt: skip
+        return (
+            f"greedy return over {self.episodes} episodes: {self.mean:.4g} "
+            f"(95% CI {self.low:.4g} to {self.high:.4g})"
+        )
 
 
 def load_policy(path: str | Path) -> TrainedPolicy:
@@ -49,8 +51,14 @@ def load_policy(path: str | Path) -> TrainedPolicy:
     saved = load_checkpoint(path)
     config = train_config_from_dict(saved["config"], str(path))
     t = saved["task"]
-    task = TaskSpec(t["n_agents"], t["n_actions"], t["obs_dim"], t["state_dim"],
-                    tuple(map(tuple, t["blocks"])), tuple(map(tuple, t["neighbourhoods"])))  # fmt: skip
+    task = TaskSpec(
+        t["n_agents"],
+        t["n_actions"],
+        t["obs_dim"],
+        t["state_dim"],
+        tuple(map(tuple, t["blocks"])),
+        tuple(map(tuple, t["neighbourhoods"])),
+    )
     learner = build_learner(task, config)
     learner.policy.load_state_dict(saved["learner"]["policy"])
     return TrainedPolicy(config, task, AgentActor(learner.policy, task.n_actions, config.agent_id))

@@ -41,8 +41,15 @@ def gather_block_inputs(agent_q: Tensor, index: Tensor) -> Tensor:
 class BlockMixers(nn.Module):
     """K monotonic mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``."""
 
-    def __init__(self, neighbourhoods: Sequence[Sequence[int]], n_agents: int, state_dim: int,
-                 kind: str = "qmix", embed: int = 32, hyper_embed: int = 64) -> None:  # fmt: skip
+    def __init__(
+        self,
+        neighbourhoods: Sequence[Sequence[int]],
+        n_agents: int,
+        state_dim: int,
+        kind: str = "qmix",
+        embed: int = 32,
+        hyper_embed: int = 64,
+    ) -> None:
         super().__init__()
         if kind not in MIXER_KINDS:
             raise ValueError(f"mixer kind must be one of {MIXER_KINDS}, got {kind!r}")

@@ -76,8 +76,9 @@ class RecurrentAgents(nn.Module):
     one-hot agent id; output ``[..., N, n_actions]`` (logits or Q-values).
     """
 
-    def __init__(self, n_agents: int, input_dim: int, n_actions: int, hidden: int = 64,
-                 share: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self, n_agents: int, input_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+    ) -> None:
         super().__init__()
         groups = 1 if share else n_agents
         self.n_agents, self.hidden = n_agents, hidden
@@ -133,8 +134,9 @@ class AgentCritics(nn.Module):
     the actors; output ``[..., N]``.
     """
 
-    def __init__(self, n_agents: int, obs_dim: int, n_actions: int, hidden: int = 64,
-                 share: bool = False) -> None:  # fmt: skip
+    def __init__(
+        self, n_agents: int, obs_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+    ) -> None:
         super().__init__()
         groups = 1 if share else n_agents
         self.layers = nn.ModuleList(

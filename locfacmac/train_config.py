@@ -107,9 +107,22 @@ class TrainConfig:
             raise InvalidInput(f"{self.alg} always uses kappa {spec.kappa}, got {self.kappa}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise InvalidInput(f"{name}: seed must be an integer, got {self.seed!r}")
-        for key in ("steps", "num_envs", "threads", "buffer_episodes", "updates_per_iteration", "hidden",
-                    "critic_hidden", "mixing_embed", "hypernet_embed", "log_interval", "test_episodes",
-                    "checkpoint_interval", "epsilon_anneal_steps", "batch_size"):  # fmt: skip
+        for key in (
+            "steps",
+            "num_envs",
+            "threads",
+            "buffer_episodes",
+            "updates_per_iteration",
+            "hidden",
+            "critic_hidden",
+            "mixing_embed",
+            "hypernet_embed",
+            "log_interval",
+            "test_episodes",
+            "checkpoint_interval",
+            "epsilon_anneal_steps",
+            "batch_size",
+        ):
             positive_int(name, key, getattr(self, key))
         for key in ("actor_lr", "critic_lr", "grad_norm_clip", "gumbel_temperature"):
             positive_float(name, key, getattr(self, key))

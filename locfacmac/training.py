@@ -87,8 +87,9 @@ def build_run(config: TrainConfig) -> Run:
     """Environments, partition, kappa-hop neighbourhoods, learner and buffer for ``config``."""
     torch.set_num_threads(config.threads)
     env = make_env(config.env, config.num_envs, config.seed, autoreset_mode="disabled", **config.env_args)
-    test_env = make_env(config.env, config.test_episodes, config.seed, autoreset_mode="disabled",
-                        **config.env_args)  # fmt: skip
+    test_env = make_env(
+        config.env, config.test_episodes, config.seed, autoreset_mode="disabled", **config.env_args
+    )
     partition = resolve_partition(config.partition, env)
     graph = resolve_graph(config.graph, env)
     task = task_spec(env, partition, partition.neighbourhoods(graph, config.kappa))
@@ -102,9 +103,18 @@ def build_run(config: TrainConfig) -> Run:
 
 
 def metric_columns(n_blocks: int) -> list[str]:
-    return ["t_env", "episodes", "updates", "wall_s", "return_mean",
-            *(f"block_return_{k}" for k in range(n_blocks)), "test_return_mean", *LOSS_COLUMNS,
-            "epsilon", "env_steps_per_s"]  # fmt: skip
+    return [
+        "t_env",
+        "episodes",
+        "updates",
+        "wall_s",
+        "return_mean",
+        *(f"block_return_{k}" for k in range(n_blocks)),
+        "test_return_mean",
+        *LOSS_COLUMNS,
+        "epsilon",
+        "env_steps_per_s",
+    ]
 
 
 def test_seed(config: TrainConfig, index: int) -> int:
@@ -145,8 +155,9 @@ def train(
     bar.update(min(state.t_env, config.steps))
     try:
         while state.t_env < config.steps:
-            epsilon = epsilon_at(state.t_env, config.epsilon_start, config.epsilon_finish,
-                                 config.epsilon_anneal_steps)  # fmt: skip
+            epsilon = epsilon_at(
+                state.t_env, config.epsilon_start, config.epsilon_finish, config.epsilon_anneal_steps
+            )
             actor.reset(config.num_envs)
             batch = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
             steps = int(batch.mask.sum())
@@ -165,8 +176,11 @@ def train(
                 log.append(row)
                 state.rows = log.rows
                 write_board(board, row)
-                bar.set_postfix(ret=f"{row['return_mean']:.3g}", test=f"{row['test_return_mean']:.3g}",
-                                sps=f"{row['env_steps_per_s']:,.0f}")  # fmt: skip
+                bar.set_postfix(
+                    ret=f"{row['return_mean']:.3g}",
+                    test=f"{row['test_return_mean']:.3g}",
+                    sps=f"{row['env_steps_per_s']:,.0f}",
+                )
                 while state.next_log <= state.t_env:
                     state.next_log += config.log_interval
                 reset_window(state)
@@ -179,8 +193,11 @@ def train(
                 while state.next_checkpoint <= state.t_env:
                     state.next_checkpoint += config.checkpoint_interval
     except TrainingDiverged as error:
-        where = (f"the last good checkpoint is {checkpoint_path}" if checkpoint_path.is_file()
-                 else "no checkpoint had been written yet")  # fmt: skip
+        where = (
+            f"the last good checkpoint is {checkpoint_path}"
+            if checkpoint_path.is_file()
+            else "no checkpoint had been written yet"
+        )
         raise TrainingDiverged(f"training diverged at t_env {state.t_env}: {error}; {where}") from None
     finally:
         bar.close()
@@ -197,18 +214,23 @@ def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, An
         raise InvalidInput(f"--out {out} exists and is not a directory")
     if not resume:
         if existing:
-            raise InvalidInput(f"{out} already holds a run ({', '.join(existing)}); pass --resume to continue "
-                               "it or choose another --out")  # fmt: skip
+            raise InvalidInput(
+                f"{out} already holds a run ({', '.join(existing)}); pass --resume to continue "
+                "it or choose another --out"
+            )
         return None
     if not (out / "checkpoint.pt").is_file():
         return None  # killed before its first checkpoint: start again
     saved = load_checkpoint(out / "checkpoint.pt")
-    before = dataclasses.replace(train_config_from_dict(saved["config"], str(out / "checkpoint.pt")),
-                                 steps=config.steps)  # fmt: skip
+    before = dataclasses.replace(
+        train_config_from_dict(saved["config"], str(out / "checkpoint.pt")), steps=config.steps
+    )
     for f in dataclasses.fields(config):
         if getattr(before, f.name) != getattr(config, f.name):
-            raise InvalidInput(f"--resume: the run in {out} has {f.name}={before.to_dict()[f.name]!r}, not "
-                               f"{config.to_dict()[f.name]!r}; resume with the settings it was started with")  # fmt: skip
+            raise InvalidInput(
+                f"--resume: the run in {out} has {f.name}={before.to_dict()[f.name]!r}, not "
+                f"{config.to_dict()[f.name]!r}; resume with the settings it was started with"
+            )
     return saved
 
 
@@ -220,8 +242,14 @@ def update(run: Run, state: Progress) -> dict[str, float]:
 
 
 def reset_window(state: Progress) -> None:
-    state.window = {"episodes": 0, "return": 0.0, "blocks": None, "losses": {}, "t_env": state.t_env,
-                    "wall_s": state.wall_s}  # fmt: skip
+    state.window = {
+        "episodes": 0,
+        "return": 0.0,
+        "blocks": None,
+        "losses": {},
+        "t_env": state.t_env,
+        "wall_s": state.wall_s,
+    }
 
 
 def add_episodes(window: dict[str, Any], batch: EpisodeBatch, member: torch.Tensor) -> None:
@@ -295,8 +323,14 @@ def restore(run: Run, saved: dict[str, Any]) -> Progress:
 def result(out: Path, state: Progress) -> TrainResult:
     rows = read_rows(out / "metrics.csv")
     last = rows[-1]["test_return_mean"] if rows else None
-    return TrainResult(out, state.t_env, state.episodes, state.updates,
-                       float("nan") if last is None else float(last), state.wall_s)  # fmt: skip
+    return TrainResult(
+        out,
+        state.t_env,
+        state.episodes,
+        state.updates,
+        float("nan") if last is None else float(last),
+        state.wall_s,
+    )
 
 
 def tensorboard_writer(out: Path, kept: list[dict[str, Any]]) -> Any:

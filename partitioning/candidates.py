@@ -39,8 +39,12 @@ class Candidate:
     neighbourhoods: tuple[tuple[int, ...], ...]
 
     def to_dict(self) -> dict:
-        return {"blocks": [list(b) for b in self.partition.blocks], "scores": self.scores,
-                "methods": list(self.methods), "neighbourhoods": [list(h) for h in self.neighbourhoods]}  # fmt: skip
+        return {
+            "blocks": [list(b) for b in self.partition.blocks],
+            "scores": self.scores,
+            "methods": list(self.methods),
+            "neighbourhoods": [list(h) for h in self.neighbourhoods],
+        }
 
 
 def score(
@@ -89,9 +93,16 @@ def rank_key(candidate: Candidate) -> tuple:
     return (-round(s["silhouette"], 12), s["mixer_cost"], -s["n_blocks"], candidate.partition.blocks)
 
 
-def propose(affinity: nx.Graph | np.ndarray, methods: Sequence[str] | None = None, kappa: int = 1,
-            k_range: Sequence[int] | None = None, max_block_size: int | None = None,
-            seed: int = 0, hop_graph: nx.Graph | None = None) -> list[Candidate]:  # fmt: skip
+def propose(
+    affinity: nx.Graph | np.ndarray,
+    *,
+    methods: Sequence[str] | None = None,
+    kappa: int = 1,
+    k_range: Sequence[int] | None = None,
+    max_block_size: int | None = None,
+    seed: int = 0,
+    hop_graph: nx.Graph | None = None,
+) -> list[Candidate]:
     """Every proposer's partitions of ``affinity``, scored, merged and ranked best first.
 
     ``hop_graph`` is the graph kappa hops are counted on (default: affinity > 0; pass the

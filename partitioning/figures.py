@@ -41,8 +41,11 @@ def draw_candidate(a: np.ndarray, candidate: Candidate, path: str | Path, title:
     )
     nx.draw_networkx_labels(graph, layout, font_size=8, ax=ax)
     s = candidate.scores
-    ax.set_title(f"{title}\n{s['n_blocks']} blocks, silhouette {s['silhouette']:.2f}, mixer cost {s['mixer_cost']}"
-                 f"\nshaded: N_kappa of block {list(candidate.partition.blocks[0])}", fontsize=8)  # fmt: skip
+    ax.set_title(
+        f"{title}\n{s['n_blocks']} blocks, silhouette {s['silhouette']:.2f}, mixer cost {s['mixer_cost']}"
+        f"\nshaded: N_kappa of block {list(candidate.partition.blocks[0])}",
+        fontsize=8,
+    )
     ax.axis("off")
     return _save(fig, Path(path))
 
@@ -70,8 +73,13 @@ def draw_tradeoff(candidates: Sequence[Candidate], path: str | Path) -> Path:
         label="Pareto front",
     )
     for i in front:
-        ax.annotate(f"{candidates[i].scores['n_blocks']} blocks", points[i], fontsize=7, xytext=(4, 4),
-                    textcoords="offset points")  # fmt: skip
+        ax.annotate(
+            f"{candidates[i].scores['n_blocks']} blocks",
+            points[i],
+            fontsize=7,
+            xytext=(4, 4),
+            textcoords="offset points",
+        )
     ax.set_xlabel("mixer cost: sum over blocks of |N_kappa(J)|")
     ax.set_ylabel("silhouette (quality)")
     ax.legend(fontsize=8)

@@ -105,8 +105,9 @@ class Spectral(_Proposer):
         # a tiny ridge keeps the affinity connected, so scikit-learn's embedding is defined
         ridged = a + 1e-9 * (1 - np.eye(n))
         for k in ks:
-            labels = SpectralClustering(k, affinity="precomputed", random_state=self.seed,
-                                        assign_labels="cluster_qr").fit_predict(ridged)  # fmt: skip
+            labels = SpectralClustering(
+                k, affinity="precomputed", random_state=self.seed, assign_labels="cluster_qr"
+            ).fit_predict(ridged)
             found.append(partition_from_labels(labels))
         return found
 
@@ -116,8 +117,12 @@ class Modularity(_Proposer):
 
     name = "modularity"
 
-    def __init__(self, resolutions: Sequence[float] = (0.5, 1.0, 1.5, 2.0), seed: int = 0,
-                 max_block_size: int | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        resolutions: Sequence[float] = (0.5, 1.0, 1.5, 2.0),
+        seed: int = 0,
+        max_block_size: int | None = None,
+    ) -> None:
         super().__init__(max_block_size)
         self.resolutions, self.seed = tuple(resolutions), seed
 

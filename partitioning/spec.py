@@ -87,8 +87,13 @@ class PartitionSpec:
             ) from None
         return cls(file=name, index=index)
 
-    def resolve(self, n_agents: int, reward_groups: Sequence[Sequence[int]] | None,
-                true_graph: Callable[[], nx.Graph], owner: str = "the env") -> Partition:  # fmt: skip
+    def resolve(
+        self,
+        n_agents: int,
+        reward_groups: Sequence[Sequence[int]] | None,
+        true_graph: Callable[[], nx.Graph],
+        owner: str = "the env",
+    ) -> Partition:
         """The partition over agents ``0..n_agents-1``; ``owner`` names the env in errors."""
         if self.blocks is not None:
             if self.blocks.n_agents != n_agents:
@@ -100,8 +105,10 @@ class PartitionSpec:
             return Partition.singletons(n_agents)
         if self.name == "groups":
             if reward_groups is None:
-                raise PartitionError(f"partition 'groups': {owner} has no reward groups; use one of "
-                                     f"single, singletons, true or a JSON file")  # fmt: skip
+                raise PartitionError(
+                    f"partition 'groups': {owner} has no reward groups; use one of "
+                    f"single, singletons, true or a JSON file"
+                )
             return Partition(reward_groups, n_agents)
         if self.name == "true":
             return Partition.from_graph_components(true_graph())

@@ -51,9 +51,16 @@ def exit_with_parent() -> None:
         threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True).start()
 
 
-def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
-              on_tick: Any = None, work: Callable[..., dict[str, Any]] = run_cell,
-              ) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
+def run_local(
+    study_dir: Path,
+    cells: Sequence[Cell],
+    *,
+    episodes: int,
+    eval_seed: int,
+    workers: int,
+    on_tick: Any = None,
+    work: Callable[..., dict[str, Any]] = run_cell,
+) -> Iterator[tuple[Cell, dict[str, Any]]]:
     """Cells in a pool of ``workers`` fresh (spawned) processes.
 
     A worker that dies outright (killed for memory, a segfault) breaks the whole pool:
@@ -79,8 +86,14 @@ def run_local(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: 
                         except BrokenProcessPool:
                             breaks[cell.path] += 1
                             if (study_dir / cell.path / "metrics.csv").exists() or breaks[cell.path] > 2:
-                                yield cell, record_failure(study_dir / cell.path, "the worker process died "
-                                                           "(killed for memory, or a crash outside Python)")  # fmt: skip
+                                yield (
+                                    cell,
+                                    record_failure(
+                                        study_dir / cell.path,
+                                        "the worker process died "
+                                        "(killed for memory, or a crash outside Python)",
+                                    ),
+                                )
                             else:
                                 queue.append(cell)
                     if on_tick is not None:
@@ -97,8 +110,15 @@ def record_failure(cell_dir: Path, error: str) -> dict[str, Any]:
     return result
 
 
-def ray_cell(token: str, study_dir: str, cell_path: str, config: dict[str, Any], episodes: int,
-             eval_seed: int, before: bytes) -> tuple[dict[str, Any], bytes | None]:  # fmt: skip
+def ray_cell(
+    token: str,
+    study_dir: str,
+    cell_path: str,
+    config: dict[str, Any],
+    episodes: int,
+    eval_seed: int,
+    before: bytes,
+) -> tuple[dict[str, Any], bytes | None]:
     """A Ray task: run the cell where the study directory is, or in a temporary copy."""
     marker = Path(study_dir) / TOKEN
     if marker.is_file() and marker.read_text() == token:
@@ -117,8 +137,16 @@ def require_ray() -> Any:
     return ray
 
 
-def run_ray(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: int, workers: int,
-            address: str | None = None, on_tick: Any = None) -> Iterator[tuple[Cell, dict[str, Any]]]:  # fmt: skip
+def run_ray(
+    study_dir: Path,
+    cells: Sequence[Cell],
+    *,
+    episodes: int,
+    eval_seed: int,
+    workers: int,
+    address: str | None = None,
+    on_tick: Any = None,
+) -> Iterator[tuple[Cell, dict[str, Any]]]:
     """Cells as Ray tasks (retried up to twice if a worker or node dies) on a local Ray
     runtime of ``workers`` CPUs, or on the cluster at ``address``."""
     ray = require_ray()
@@ -142,8 +170,11 @@ def run_ray(study_dir: Path, cells: Sequence[Cell], episodes: int, eval_seed: in
         for cell in cells:
             path, config, eps, seed = cell_args(study_dir, cell, episodes, eval_seed)
             threads = int(config.get("threads", 1))
-            refs[task.options(num_cpus=threads).remote(token, str(study_dir), cell.path, config, eps, seed,
-                                                       pack_dir(path))] = cell  # fmt: skip
+            refs[
+                task.options(num_cpus=threads).remote(
+                    token, str(study_dir), cell.path, config, eps, seed, pack_dir(path)
+                )
+            ] = cell
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
             for ref in done:

@@ -48,13 +48,23 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
     try:
         trained = train(train_config_from_dict(config, cell_dir), out, resume=True, show_progress=False)
         final = evaluate(out / "final.pt", episodes, seed=eval_seed)
-        result = {"status": "done", "t_env": trained.t_env, "updates": trained.updates,
-                  "train_wall_s": trained.wall_s, "final_return": final.mean, "final_return_low": final.low,
-                  "final_return_high": final.high, "final_returns": list(final.returns)}  # fmt: skip
+        result = {
+            "status": "done",
+            "t_env": trained.t_env,
+            "updates": trained.updates,
+            "train_wall_s": trained.wall_s,
+            "final_return": final.mean,
+            "final_return_low": final.low,
+            "final_return_high": final.high,
+            "final_returns": list(final.returns),
+        }
     except Exception as error:  # noqa: BLE001 - every failure is recorded, the study goes on
         line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        result = {"status": "failed", "error": f"{type(error).__name__}: {line}",
-                  "traceback": traceback.format_exc(limit=6)}  # fmt: skip
+        result = {
+            "status": "failed",
+            "error": f"{type(error).__name__}: {line}",
+            "traceback": traceback.format_exc(limit=6),
+        }
     result["wall_s"] = time.perf_counter() - started
     write_text(out / RESULT, json.dumps(result, indent=1, allow_nan=True))
     return result

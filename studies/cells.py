@@ -57,8 +57,9 @@ def labelled_partitions(named: list[tuple[str, Partition]]) -> list[tuple[str, P
     return [("=".join(names), partition) for partition, names in merged.items()]
 
 
-def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list[Partition],
-              graph: nx.Graph | None) -> list[Cell]:  # fmt: skip
+def env_cells(
+    study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list[Partition], graph: nx.Graph | None
+) -> list[Cell]:
     """The cells of one env; ``candidates`` are the discovered partitions best first, and
     ``graph`` the graph kappa hops are counted on (None: the env's true graph)."""
     named = [(f"top{r}", p) for r, p in enumerate(candidates[: study.partitions.top])]
@@ -79,11 +80,28 @@ def env_cells(study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list
                 hoods = partition.neighbourhoods(hop_graph, kappa)
                 for seed in study.seeds:
                     overrides: dict[str, Any] = {
-                        **study.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
-                        "alg": alg, "partition": spec.partition or PartitionSpec.of(partition), "graph": graph_spec,
-                        "kappa": kappa, "seed": seed, "steps": entry.steps or study.steps,
-                    }  # fmt: skip
-                    cells.append(Cell(entry.key, alg, label, kappa, seed, partition.blocks,
-                                      sum(len(h) for h in hoods), max(len(h) for h in hoods),
-                                      resolve_train_config(overrides)))  # fmt: skip
+                        **study.train,
+                        **entry.train,
+                        "env": entry.name,
+                        "env_args": dict(entry.args),
+                        "alg": alg,
+                        "partition": spec.partition or PartitionSpec.of(partition),
+                        "graph": graph_spec,
+                        "kappa": kappa,
+                        "seed": seed,
+                        "steps": entry.steps or study.steps,
+                    }
+                    cells.append(
+                        Cell(
+                            entry.key,
+                            alg,
+                            label,
+                            kappa,
+                            seed,
+                            partition.blocks,
+                            sum(len(h) for h in hoods),
+                            max(len(h) for h in hoods),
+                            resolve_train_config(overrides),
+                        )
+                    )
     return cells

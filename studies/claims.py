@@ -30,8 +30,9 @@ CLAIM_COLUMNS = ("env", "claim", "holds", "evidence")
 NAMES = {"locfacmac": "Loc-FACMAC", "facmac": "FACMAC", "lomaq": "LOMAQ", "qmix": "QMIX"}
 
 
-def ordering(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str, better: str,
-             worse: str) -> dict[str, Any] | None:  # fmt: skip
+def ordering(
+    rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str, better: str, worse: str
+) -> dict[str, Any] | None:
     a, b = best_of(table, better), best_of(table, worse)
     if a is None or b is None:
         return None
@@ -39,10 +40,16 @@ def ordering(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str, 
         [final_scores(rows, env, a["variant"])], [final_scores(rows, env, b["variant"])]
     )
     separated = a["final_ci_low"] > b["final_ci_high"] or b["final_ci_low"] > a["final_ci_high"]
-    evidence = (f"{a['variant']} {fmt(a['final_mean'])} against {b['variant']} {fmt(b['final_mean'])}; "
-                f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}")  # fmt: skip
-    return {"env": env, "claim": f"{NAMES[better]} > {NAMES[worse]}", "holds": a["final_mean"] > b["final_mean"],
-            "evidence": evidence}  # fmt: skip
+    evidence = (
+        f"{a['variant']} {fmt(a['final_mean'])} against {b['variant']} {fmt(b['final_mean'])}; "
+        f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}"
+    )
+    return {
+        "env": env,
+        "claim": f"{NAMES[better]} > {NAMES[worse]}",
+        "holds": a["final_mean"] > b["final_mean"],
+        "evidence": evidence,
+    }
 
 
 def blocks_ladder(table: list[dict[str, Any]], env: str, alg: str, one_block: str) -> dict[str, Any] | None:
@@ -60,11 +67,16 @@ def blocks_ladder(table: list[dict[str, Any]], env: str, alg: str, one_block: st
         if len(counts) > 2
         else float(np.sign(means[1] - means[0]))
     )
-    points = ", ".join(f"{n} block{'s' if n != 1 else ''} {fmt(best[n]['final_mean'])} ({best[n]['variant']})"
-                       for n in counts)  # fmt: skip
-    return {"env": env, "claim": f"more blocks is better for {NAMES[alg]}",
-            "holds": all(x <= y for x, y in zip(means, means[1:])),
-            "evidence": f"best per block count: {points}; Spearman {fmt(rho, 2)}"}  # fmt: skip
+    points = ", ".join(
+        f"{n} block{'s' if n != 1 else ''} {fmt(best[n]['final_mean'])} ({best[n]['variant']})"
+        for n in counts
+    )
+    return {
+        "env": env,
+        "claim": f"more blocks is better for {NAMES[alg]}",
+        "holds": all(x <= y for x, y in zip(means, means[1:])),
+        "evidence": f"best per block count: {points}; Spearman {fmt(rho, 2)}",
+    }
 
 
 def paper_claims(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> list[dict[str, Any]]:

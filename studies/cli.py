@@ -32,8 +32,13 @@ def parse_env_args(pairs: Sequence[str]) -> dict[str, Any]:
 
 def add_env_options(parser: argparse.ArgumentParser, seed: bool = True, required: bool = True) -> None:
     parser.add_argument("--env", required=required, help="environment name (see `locfac envs list`)")
-    parser.add_argument("--env-arg", action="append", default=[], metavar="KEY=VALUE",
-                        help="override an environment setting; VALUE is JSON, e.g. groups='[[0,1],[2,3]]' (repeatable)")  # fmt: skip
+    parser.add_argument(
+        "--env-arg",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an environment setting; VALUE is JSON, e.g. groups='[[0,1],[2,3]]' (repeatable)",
+    )
     if seed:
         parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
@@ -46,19 +51,31 @@ def build_parser() -> Parser:
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=Parser)
 
-    envs = commands.add_parser("envs", help="list, step, render and tour the environments",
-                               description="List, step and render the vectorised environments.")  # fmt: skip
+    envs = commands.add_parser(
+        "envs",
+        help="list, step, render and tour the environments",
+        description="List, step and render the vectorised environments.",
+    )
     actions = envs.add_subparsers(dest="envs_command", required=True, metavar="ACTION", parser_class=Parser)
-    actions.add_parser("list", help="list the environments with their sizes and settings",
-                       description="List the environments, their sizes and their default settings.")  # fmt: skip
-    step = actions.add_parser("step", help="step an environment under a random policy and report returns and speed",
-                              description="Step B copies of an environment under uniform random actions and print "
-                              "episode returns, lengths and env-steps per second.")  # fmt: skip
+    actions.add_parser(
+        "list",
+        help="list the environments with their sizes and settings",
+        description="List the environments, their sizes and their default settings.",
+    )
+    step = actions.add_parser(
+        "step",
+        help="step an environment under a random policy and report returns and speed",
+        description="Step B copies of an environment under uniform random actions and print "
+        "episode returns, lengths and env-steps per second.",
+    )
     add_env_options(step)
     step.add_argument("--num-envs", type=int, default=256, help="copies stepped together (default 256)")
     step.add_argument("--steps", type=int, default=500, help="batched steps (default 500)")
-    render = actions.add_parser("render", help="write a GIF of an episode",
-                                description="Render one episode (random policy) of an environment to a GIF.")  # fmt: skip
+    render = actions.add_parser(
+        "render",
+        help="write a GIF of an episode",
+        description="Render one episode (random policy) of an environment to a GIF.",
+    )
     add_env_options(render, required=False)
     render.add_argument(
         "--checkpoint",
@@ -68,24 +85,31 @@ def build_parser() -> Parser:
     render.add_argument("--out", required=True, help="output GIF file")
     render.add_argument("--frames", type=int, default=60, help="at most this many frames (default 60)")
     render.add_argument("--fps", type=float, default=8.0, help="frames per second (default 8)")
-    graph = actions.add_parser("graph", help="print an environment's true dependency graph",
-                               description="Print the dependency graph an environment is built on, one agent per line.")  # fmt: skip
+    graph = actions.add_parser(
+        "graph",
+        help="print an environment's true dependency graph",
+        description="Print the dependency graph an environment is built on, one agent per line.",
+    )
     add_env_options(graph, seed=False)
     graph.add_argument("--out", help="also draw it to this PNG file")
-    tour = actions.add_parser("tour", help="step, render and print the graph of every environment",
-                              description="For every environment: sizes, a random-policy baseline, "
-                              "the dependency graph and a GIF; writes tour.md into --out.")  # fmt: skip
+    tour = actions.add_parser(
+        "tour",
+        help="step, render and print the graph of every environment",
+        description="For every environment: sizes, a random-policy baseline, "
+        "the dependency graph and a GIF; writes tour.md into --out.",
+    )
     tour.add_argument("--out", default="tour", help="output folder (default ./tour)")
     tour.add_argument("--seed", type=int, default=0)
 
     add_train_parser(commands)
     discover = commands.add_parser(
-        "discover", help="discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
+        "discover",
+        help="discover the dependency graph of an environment (xi matrix, graph, heatmaps)",
         description="Train independent Q-learners and, beside them, a pairwise critic for every ordered "
         "pair of agents; xi_ij = max_{a_i} Var_{a_j} q_i^j measures agent j's influence on agent i "
         "(--mode rollout measures it on the simulator instead). "
         "Writes xi, the thresholded graph in several formats, a heatmap and discovery.json into --out.",
-    )  # fmt: skip
+    )
     add_env_options(discover)
     discover.add_argument(
         "--steps",
@@ -95,23 +119,36 @@ def build_parser() -> Parser:
     discover.add_argument(
         "--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)"
     )
-    discover.add_argument("--mode", default="batched", choices=["batched", "sequential", "rollout"],
-                          help="all pair critics in one network (default), one pair at a time as Algorithm 2, "
-                          "or rollout: the same xi measured on the simulator by counterfactual rollouts, no "
-                          "critics (--steps and --num-envs do not apply; see --set rollout_states=...)")  # fmt: skip
-    discover.add_argument("--threshold", default="otsu",
-                          help="a number, quantile:Q, topk:K, otsu (default: Otsu on log xi) or gap")  # fmt: skip
+    discover.add_argument(
+        "--mode",
+        default="batched",
+        choices=["batched", "sequential", "rollout"],
+        help="all pair critics in one network (default), one pair at a time as Algorithm 2, "
+        "or rollout: the same xi measured on the simulator by counterfactual rollouts, no "
+        "critics (--steps and --num-envs do not apply; see --set rollout_states=...)",
+    )
+    discover.add_argument(
+        "--threshold",
+        default="otsu",
+        help="a number, quantile:Q, topk:K, otsu (default: Otsu on log xi) or gap",
+    )
     discover.add_argument("--symmetrise", default="max", help="max (default), mean or min of xi_ij and xi_ji")
-    discover.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                          help="any other discovery setting, e.g. --set batch_size=64 (repeatable)")  # fmt: skip
+    discover.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other discovery setting, e.g. --set batch_size=64 (repeatable)",
+    )
     discover.add_argument("--out", required=True, help="output folder")
     discover.add_argument("--quiet", action="store_true", help="no progress bar")
     part = commands.add_parser(
-        "partition", help="propose, score and rank partitions of the agents from a graph or xi matrix",
+        "partition",
+        help="propose, score and rank partitions of the agents from a graph or xi matrix",
         description="Propose partitions of the agents (components, spectral, modularity, agglomerative, "
         "singletons, single), score and rank them, and write partitions.json, one picture per top "
         "candidate and tradeoff.png into --out.",
-    )  # fmt: skip
+    )
     source = part.add_mutually_exclusive_group(required=True)
     source.add_argument("--graph", help="a dependency graph file (any format depgraph.load_graph reads)")
     source.add_argument("--xi", help="a xi matrix (.npy or .csv); symmetrised with max")
@@ -123,9 +160,12 @@ def build_parser() -> Parser:
     part.add_argument("--top", type=int, default=5, help="draw this many of the best candidates (default 5)")
     part.add_argument("--seed", type=int, default=0)
     part.add_argument("--out", required=True, help="output folder")
-    evaluate = commands.add_parser("evaluate", help="greedy return of a trained policy with a 95%% confidence interval",
-                                   description="Run a trained policy greedily for --episodes episodes (side by "
-                                   "side) and print the mean global return with a 95% confidence interval.")  # fmt: skip
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="greedy return of a trained policy with a 95%% confidence interval",
+        description="Run a trained policy greedily for --episodes episodes (side by "
+        "side) and print the mean global return with a 95% confidence interval.",
+    )
     evaluate.add_argument(
         "--checkpoint", required=True, help="final.pt or checkpoint.pt of a `locfac train` run"
     )
@@ -142,11 +182,13 @@ def add_study_parser(commands: Any) -> None:
     from studies.presets import preset_names
 
     study = commands.add_parser(
-        "study", help="discovery, partitions, a grid of training runs and a report with figures",
+        "study",
+        help="discovery, partitions, a grid of training runs and a report with figures",
         description="Run a study end to end: discover each env's dependency graph, propose partitions, train "
         "every (env, algorithm, partition, kappa, seed) cell and write results.csv, aggregates.csv, "
         "marl_eval.json and report.md with figures into --out.  Re-running the same command continues: "
-        "finished cells are skipped and partial ones resume from their checkpoints.")  # fmt: skip
+        "finished cells are skipped and partial ones resume from their checkpoints.",
+    )
     source = study.add_mutually_exclusive_group(required=True)
     source.add_argument("--preset", help=f"a preset in studies/presets: {', '.join(preset_names())}")
     source.add_argument("--config", help="a study YAML file (fields: see studies/study_config.py)")
@@ -154,10 +196,15 @@ def add_study_parser(commands: Any) -> None:
     study.add_argument("--backend", default="local", help="local (a process pool, the default) or ray")
     study.add_argument("--workers", type=int, help="cells run at once (default: the number of CPUs)")
     study.add_argument("--address", help="with --backend ray: the address of a running Ray cluster to join")
-    study.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="replace a study field, e.g. --set steps=100000 --set seeds=[0,1,2], or one field "
-                       "of a section, e.g. --set partitions.top=1 --set train.num_envs=16 (VALUE is JSON; "
-                       "repeatable)")  # fmt: skip
+    study.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="replace a study field, e.g. --set steps=100000 --set seeds=[0,1,2], or one field "
+        "of a section, e.g. --set partitions.top=1 --set train.num_envs=16 (VALUE is JSON; "
+        "repeatable)",
+    )
     study.add_argument(
         "--copy-report",
         metavar="DIR",
@@ -168,26 +215,39 @@ def add_study_parser(commands: Any) -> None:
 
 def add_train_parser(commands: Any) -> None:
     train = commands.add_parser(
-        "train", help="train Loc-FACMAC or a baseline (QMIX, LOMAQ, FACMAC, IQL, VDN) over a partition",
+        "train",
+        help="train Loc-FACMAC or a baseline (QMIX, LOMAQ, FACMAC, IQL, VDN) over a partition",
         description="Train an algorithm over a partition of the agents.  Settings come from the "
         "paper's table, then --config, then the options below, then --set.  Writes config.yaml, "
         "metrics.csv, checkpoint.pt and final.pt into --out.",
-    )  # fmt: skip
+    )
     add_env_options(train, seed=False, required=False)
     train.add_argument("--alg", help="iql, vdn, qmix, lomaq, facmac or locfacmac (default locfacmac)")
-    train.add_argument("--partition", metavar="SPEC",
-                       help="single, singletons, groups, true, a JSON file or partitions.json#N "
-                       "(default: groups where the env has reward groups, else singletons)")  # fmt: skip
-    train.add_argument("--graph", metavar="FILE", help="dependency graph for the kappa-hop neighbourhoods "
-                       "(GraphML, GEXF, node-link JSON, edge-list or adjacency CSV, .npy; default: the env's true graph)")  # fmt: skip
+    train.add_argument(
+        "--partition",
+        metavar="SPEC",
+        help="single, singletons, groups, true, a JSON file or partitions.json#N "
+        "(default: groups where the env has reward groups, else singletons)",
+    )
+    train.add_argument(
+        "--graph",
+        metavar="FILE",
+        help="dependency graph for the kappa-hop neighbourhoods "
+        "(GraphML, GEXF, node-link JSON, edge-list or adjacency CSV, .npy; default: the env's true graph)",
+    )
     train.add_argument("--kappa", type=int, help="hop radius of the block neighbourhoods (default 1)")
     train.add_argument("--steps", type=int, help="env steps to train for (default 200000)")
     train.add_argument("--seed", type=int, help="random seed (default 0)")
     train.add_argument("--num-envs", type=int, help="episodes collected side by side per update (default 8)")
     train.add_argument("--out", required=True, help="output folder")
     train.add_argument("--config", metavar="FILE.yaml", help="a YAML mapping of config fields")
-    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="override any config field, e.g. --set batch_size=32 (VALUE is JSON; repeatable)")  # fmt: skip
+    train.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config field, e.g. --set batch_size=32 (VALUE is JSON; repeatable)",
+    )
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -197,8 +257,16 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
     if args.config:
         overrides.update(read_yaml_mapping(args.config, what="config fields"))
-    flags = {"env": args.env, "alg": args.alg, "partition": args.partition, "graph": args.graph,
-             "kappa": args.kappa, "steps": args.steps, "seed": args.seed, "num_envs": args.num_envs}  # fmt: skip
+    flags = {
+        "env": args.env,
+        "alg": args.alg,
+        "partition": args.partition,
+        "graph": args.graph,
+        "kappa": args.kappa,
+        "steps": args.steps,
+        "seed": args.seed,
+        "num_envs": args.num_envs,
+    }
     overrides.update({k: v for k, v in flags.items() if v is not None})
     if args.env_arg:
         overrides["env_args"] = {**overrides.get("env_args", {}), **parse_env_args(args.env_arg)}
@@ -214,8 +282,10 @@ def run_train(args: argparse.Namespace) -> None:
 
     config = resolve_train_config(train_overrides(args))
     result = train(config, args.out, resume=args.resume, show_progress=not args.quiet)
-    print(f"{config.alg} on {config.env}: {result.t_env} env steps, {result.updates} updates in "
-          f"{result.wall_s:.1f} s; last greedy test return {result.test_return_mean:.4g}; wrote {result.out}")  # fmt: skip
+    print(
+        f"{config.alg} on {config.env}: {result.t_env} env steps, {result.updates} updates in "
+        f"{result.wall_s:.1f} s; last greedy test return {result.test_return_mean:.4g}; wrote {result.out}"
+    )
 
 
 def run_discover(args: argparse.Namespace) -> None:
@@ -224,12 +294,22 @@ def run_discover(args: argparse.Namespace) -> None:
     from depgraph.report import write_discovery
     from locfacmac.envs import make_env
 
-    overrides = {"env": args.env, "env_args": parse_env_args(args.env_arg), "steps": args.steps,
-                 "seed": args.seed, "num_envs": args.num_envs, "mode": args.mode, "threshold": args.threshold,
-                 "symmetrise": args.symmetrise, **parse_pairs(args.set, "--set")}  # fmt: skip
+    overrides = {
+        "env": args.env,
+        "env_args": parse_env_args(args.env_arg),
+        "steps": args.steps,
+        "seed": args.seed,
+        "num_envs": args.num_envs,
+        "mode": args.mode,
+        "threshold": args.threshold,
+        "symmetrise": args.symmetrise,
+        **parse_pairs(args.set, "--set"),
+    }
     if args.mode == "rollout" and (args.steps is not None or args.num_envs is not None):
-        raise InvalidInput("--steps and --num-envs do not apply to --mode rollout; its budget is "
-                           "--set rollout_states=N, rollout_repeats=N and rollout_horizon=N")  # fmt: skip
+        raise InvalidInput(
+            "--steps and --num-envs do not apply to --mode rollout; its budget is "
+            "--set rollout_states=N, rollout_repeats=N and rollout_horizon=N"
+        )
     config = discover_config(overrides)
     Threshold.parse(config.threshold)
     if config.symmetrise not in SYMMETRISE_RULES:
@@ -238,11 +318,13 @@ def run_discover(args: argparse.Namespace) -> None:
         )
     env = make_env(config.env, **config.env_args)
     found = discover(config, show_progress=not args.quiet)
-    summary = write_discovery(args.out, config, found, env.true_graph(), env.reward_groups)
+    summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
     r = summary["recovery"]
-    print(f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
-          f"{found.wall_s:.1f} s; against the true graph precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
-          f"f1 {r['f1']:.2f}, roc_auc {r['roc_auc']:.2f}; wrote {args.out}")  # fmt: skip
+    print(
+        f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
+        f"{found.wall_s:.1f} s; against the true graph precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
+        f"f1 {r['f1']:.2f}, roc_auc {r['roc_auc']:.2f}; wrote {args.out}"
+    )
 
 
 def parse_k_range(text: str | None) -> list[int] | None:
@@ -267,12 +349,23 @@ def run_partition(args: argparse.Namespace) -> None:
     affinity, hops = partition_inputs(args.graph, args.xi, args.from_dir)
     methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
     top = check_positive("--top", args.top)
-    candidates = write_partitions(affinity, hops, args.out, args.kappa, methods, parse_k_range(args.k_range),
-                                  args.max_block_size, args.seed, top)  # fmt: skip
+    candidates = write_partitions(
+        affinity,
+        hops,
+        args.out,
+        kappa=args.kappa,
+        methods=methods,
+        k_range=parse_k_range(args.k_range),
+        max_block_size=args.max_block_size,
+        seed=args.seed,
+        top=top,
+    )
     best = candidates[0]
-    print(f"{len(candidates)} candidates; best: {[list(b) for b in best.partition.blocks]} "
-          f"(silhouette {best.scores['silhouette']:.3f}, mixer cost {best.scores['mixer_cost']}, "
-          f"by {', '.join(best.methods)}); wrote {args.out}")  # fmt: skip
+    print(
+        f"{len(candidates)} candidates; best: {[list(b) for b in best.partition.blocks]} "
+        f"(silhouette {best.scores['silhouette']:.3f}, mixer cost {best.scores['mixer_cost']}, "
+        f"by {', '.join(best.methods)}); wrote {args.out}"
+    )
 
 
 def run_study_command(args: argparse.Namespace) -> None:
@@ -282,7 +375,14 @@ def run_study_command(args: argparse.Namespace) -> None:
     study = load_study(args.preset, args.config, parse_pairs(args.set, "--set"))
     if args.address and args.backend != "ray":
         raise InvalidInput("--address joins a Ray cluster; it needs --backend ray")
-    summary = run_study(study, args.out, args.backend, args.workers, args.address, not args.quiet)
+    summary = run_study(
+        study,
+        args.out,
+        backend=args.backend,
+        workers=args.workers,
+        address=args.address,
+        show_progress=not args.quiet,
+    )
     print(summary.describe())
     if args.copy_report:
         from pathlib import Path
@@ -307,9 +407,11 @@ def run_envs(args: argparse.Namespace) -> None:
         for name, spec in ENVS.items():
             env = make_env(name)
             settings = ", ".join(f"{k}={v!r}" for k, v in vars(env_config(name)).items())
-            print(f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.n_actions}, "
-                  f"obs_dim {env.obs_dim}, state_dim {env.state_dim}, episode_limit {env.episode_limit}\n"
-                  f"  settings: {settings}")  # fmt: skip
+            print(
+                f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.n_actions}, "
+                f"obs_dim {env.obs_dim}, state_dim {env.state_dim}, episode_limit {env.episode_limit}\n"
+                f"  settings: {settings}"
+            )
             if env.reward_groups is not None:
                 print(f"  reward groups: {[list(g) for g in env.reward_groups]}")
         return
@@ -335,9 +437,11 @@ def run_envs(args: argparse.Namespace) -> None:
             args.env, num_envs=check_positive("--num-envs", args.num_envs), seed=args.seed, **overrides
         )
         stats = run_policy(env, check_positive("--steps", args.steps))
-        print(f"{args.env}: {stats.env_steps} env-steps, {stats.episodes} episodes ended, "
-              f"mean return {stats.mean_return:.3f}, mean length {stats.mean_length:.1f}, "
-              f"{stats.env_steps_per_s:,.0f} env-steps/s")  # fmt: skip
+        print(
+            f"{args.env}: {stats.env_steps} env-steps, {stats.episodes} episodes ended, "
+            f"mean return {stats.mean_return:.3f}, mean length {stats.mean_length:.1f}, "
+            f"{stats.env_steps_per_s:,.0f} env-steps/s"
+        )
         return
     if args.envs_command == "render":
         if not args.out.lower().endswith(".gif"):
@@ -377,8 +481,14 @@ INTERRUPT_HINTS = {
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    commands = {"envs": run_envs, "train": run_train, "discover": run_discover, "partition": run_partition,
-                "evaluate": run_evaluate, "study": run_study_command}  # fmt: skip
+    commands = {
+        "envs": run_envs,
+        "train": run_train,
+        "discover": run_discover,
+        "partition": run_partition,
+        "evaluate": run_evaluate,
+        "study": run_study_command,
+    }
     try:
         commands[args.command](args)
         sys.stdout.flush()  # inside the try: a closed pipe shows up here, not at exit

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -15,15 +14,16 @@ import numpy as np
 
 from depgraph.exports import load_graph
 from depgraph.graph import Threshold, check_xi, symmetrise, threshold_graph
-from groundwork.files import write_text
 from partitioning.candidates import Candidate, propose
 from partitioning.figures import draw_candidate, draw_tradeoff
 from partitioning.graph_io import read_matrix
+from partitioning.partitions_file import FILE, write_partitions_file
 from partitioning.proposers import affinity_of
 
 
-def partition_inputs(graph: str | None = None, xi: str | None = None,
-                     from_dir: str | None = None) -> tuple[np.ndarray, nx.Graph]:  # fmt: skip
+def partition_inputs(
+    graph: str | None = None, xi: str | None = None, from_dir: str | None = None
+) -> tuple[np.ndarray, nx.Graph]:
     """The affinity to cluster and the graph kappa hops are counted on, from exactly one source."""
     if graph:
         hops = load_graph(graph)
@@ -38,20 +38,36 @@ def partition_inputs(graph: str | None = None, xi: str | None = None,
     return affinity, threshold_graph(affinity, Threshold.parse("otsu"))[0]
 
 
-def write_partitions(affinity: np.ndarray, hops: nx.Graph, out: str | Path, kappa: int = 1,
-                     methods: Sequence[str] | None = None, k_range: Sequence[int] | None = None,
-                     max_block_size: int | None = None, seed: int = 0, top: int = 3) -> list[Candidate]:  # fmt: skip
+def write_partitions(
+    affinity: np.ndarray,
+    hops: nx.Graph,
+    out: str | Path,
+    *,
+    kappa: int = 1,
+    methods: Sequence[str] | None = None,
+    k_range: Sequence[int] | None = None,
+    max_block_size: int | None = None,
+    seed: int = 0,
+    top: int = 3,
+) -> list[Candidate]:
     """Propose, score and rank candidates; write ``partitions.json`` (best first) and figures."""
-    candidates = propose(affinity, methods, kappa, k_range, max_block_size, seed, hop_graph=hops)
+    candidates = propose(
+        affinity,
+        methods=methods,
+        kappa=kappa,
+        k_range=k_range,
+        max_block_size=max_block_size,
+        seed=seed,
+        hop_graph=hops,
+    )
     out = Path(out)
-    payload = {
-        "n_agents": int(affinity.shape[0]),
-        "kappa": kappa,
-        "candidates": [c.to_dict() for c in candidates],
-    }
-    write_text(out / "partitions.json", json.dumps(payload, indent=1))
+    write_partitions_file(out / FILE, candidates, n_agents=affinity.shape[0], kappa=kappa)
     for rank, candidate in enumerate(candidates[:top]):
-        draw_candidate(affinity, candidate, out / f"candidate_{rank}.png",
-                       f"candidate {rank}: {', '.join(candidate.methods)}")  # fmt: skip
+        draw_candidate(
+            affinity,
+            candidate,
+            out / f"candidate_{rank}.png",
+            f"candidate {rank}: {', '.join(candidate.methods)}",
+        )
     draw_tradeoff(candidates, out / "tradeoff.png")
     return candidates

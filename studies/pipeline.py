@@ -28,6 +28,7 @@ from groundwork.progress import progress_bar
 from groundwork.tables import Value, read_rows
 from locfacmac.envs import make_env
 from partitioning import Partition
+from partitioning.partitions_file import FILE, read_partitions
 from studies.backends import BACKENDS, default_workers, require_ray, run_local, run_ray
 from studies.cell_run import is_done
 from studies.cells import Cell, env_cells
@@ -45,8 +46,10 @@ class StudySummary:
 
     def describe(self) -> str:
         report = f"; report {self.report}" if self.report else ""
-        return (f"{self.cells} cells: {self.done} done ({self.skipped} of them finished earlier and skipped), "
-                f"{self.failed} failed{report}")  # fmt: skip
+        return (
+            f"{self.cells} cells: {self.done} done ({self.skipped} of them finished earlier and skipped), "
+            f"{self.failed} failed{report}"
+        )
 
 
 def prepare_study_dir(study: StudyConfig, out: Path) -> None:
@@ -76,11 +79,19 @@ def discovery_step(study: StudyConfig, entry: EnvEntry, out: Path, show_progress
     if (where / "discovery.json").is_file():
         return where
     d = study.discovery
-    config = discover_config({"env": entry.name, "env_args": dict(entry.args), "steps": d.steps,
-                              "num_envs": d.num_envs, "seed": d.seed, **d.set})  # fmt: skip
+    config = discover_config(
+        {
+            "env": entry.name,
+            "env_args": dict(entry.args),
+            "steps": d.steps,
+            "num_envs": d.num_envs,
+            "seed": d.seed,
+            **d.set,
+        }
+    )
     env = make_env(entry.name, **entry.args)
     found = discover(config, show_progress=show_progress)
-    write_discovery(where, config, found, env.true_graph(), env.reward_groups)
+    write_discovery(where, config, found, env.true_graph(), groups=env.reward_groups)
     return where
 
 
@@ -89,13 +100,19 @@ def partition_step(study: StudyConfig, entry: EnvEntry, discovered: Path, out: P
     from studies.partition_step import partition_inputs, write_partitions
 
     where = out / entry.key / "partitions"
-    if not (where / "partitions.json").is_file():
+    if not (where / FILE).is_file():
         affinity, hops = partition_inputs(from_dir=str(discovered))
         p = study.partitions
-        write_partitions(affinity, hops, where, study.kappas[0], p.methods, None, p.max_block_size,
-                         seed=0, top=max(p.top, 1))  # fmt: skip
-    data = json.loads((where / "partitions.json").read_text())
-    return [Partition(c["blocks"], data["n_agents"]) for c in data["candidates"]]
+        write_partitions(
+            affinity,
+            hops,
+            where,
+            kappa=study.kappas[0],
+            methods=p.methods,
+            max_block_size=p.max_block_size,
+            top=max(p.top, 1),
+        )
+    return read_partitions(where / FILE)
 
 
 def plan_cells(study: StudyConfig, out: Path, show_progress: bool = True) -> list[Cell]:
@@ -121,8 +138,15 @@ def last_metrics(cell_dir: Path) -> dict[str, Value] | None:
     return rows[-1] if rows else None
 
 
-def run_study(study: StudyConfig, out: str | Path, backend: str = "local", workers: int | None = None,
-              address: str | None = None, show_progress: bool = True) -> StudySummary:  # fmt: skip
+def run_study(
+    study: StudyConfig,
+    out: str | Path,
+    *,
+    backend: str = "local",
+    workers: int | None = None,
+    address: str | None = None,
+    show_progress: bool = True,
+) -> StudySummary:
     """Run (or continue) ``study`` in ``out`` and write its results and report."""
     from studies.report import write_report
     from studies.results import collect_results, fmt, write_results
@@ -164,9 +188,11 @@ def run_study(study: StudyConfig, out: str | Path, backend: str = "local", worke
     ev = study.evaluation
     n = workers or default_workers()
     if backend == "local":
-        stream = run_local(out, pending, ev.episodes, ev.seed, n, tick)
+        stream = run_local(out, pending, episodes=ev.episodes, eval_seed=ev.seed, workers=n, on_tick=tick)
     else:
-        stream = run_ray(out, pending, ev.episodes, ev.seed, n, address, tick)
+        stream = run_ray(
+            out, pending, episodes=ev.episodes, eval_seed=ev.seed, workers=n, address=address, on_tick=tick
+        )
     try:
         for cell, result in stream:
             finished.add(cell.path)
@@ -190,6 +216,16 @@ def cells_table(cells: list[Cell]) -> str:
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["path", "env", "alg", "partition", "kappa", "seed", "steps", "blocks"])
     for c in cells:
-        writer.writerow([c.path, c.env, c.alg, c.partition, c.kappa, c.seed, c.config.steps,
-                         json.dumps([list(b) for b in c.blocks])])  # fmt: skip
+        writer.writerow(
+            [
+                c.path,
+                c.env,
+                c.alg,
+                c.partition,
+                c.kappa,
+                c.seed,
+                c.config.steps,
+                json.dumps([list(b) for b in c.blocks]),
+            ]
+        )
     return buffer.getvalue()

@@ -77,8 +77,9 @@ def draw_curves(out: Path, cells: list[Cell], variants: list[str], path: Path, t
     return save(fig, path, svg=True)
 
 
-def draw_partitions(graph: nx.Graph, partitions: list[tuple[str, tuple[tuple[int, ...], ...]]], path: Path,
-                    title: str) -> list[Path]:  # fmt: skip
+def draw_partitions(
+    graph: nx.Graph, partitions: list[tuple[str, tuple[tuple[int, ...], ...]]], path: Path, title: str
+) -> list[Path]:
     """Each chosen partition on the dependency graph, nodes coloured by block."""
     n = len(partitions)
     fig = new_figure(3.2 * n, 3.4, dpi=100)
@@ -86,8 +87,15 @@ def draw_partitions(graph: nx.Graph, partitions: list[tuple[str, tuple[tuple[int
     for k, (label, blocks) in enumerate(partitions):
         ax = fig.add_axes((k / n + 0.01, 0.02, 1 / n - 0.02, 0.78))
         owner = {a: b for b, block in enumerate(blocks) for a in block}
-        nx.draw_networkx(graph, layout, ax=ax, node_color=[colour(owner[v]) for v in graph], font_color="white",
-                         node_size=300, font_size=7)  # fmt: skip
+        nx.draw_networkx(
+            graph,
+            layout,
+            ax=ax,
+            node_color=[colour(owner[v]) for v in graph],
+            font_color="white",
+            node_size=300,
+            font_size=7,
+        )
         ax.set_title(f"{label}\n{len(blocks)} blocks", fontsize=8)
         ax.axis("off")
     fig.suptitle(title, fontsize=9)
@@ -127,13 +135,17 @@ def steps_text(value: float) -> str:
 
 
 def final_table(table: list[dict[str, Any]]) -> list[str]:
-    lines = ["| variant | blocks | mixer cost | seeds | final return (95% CI) | IQM | AUC | steps to 90% | wall s |",
-             "|---|---:|---:|---:|---|---:|---:|---:|---:|"]  # fmt: skip
+    lines = [
+        "| variant | blocks | mixer cost | seeds | final return (95% CI) | IQM | AUC | steps to 90% | wall s |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|",
+    ]
     for r in sorted(table, key=lambda r: -r["final_mean"] if r["seeds"] else math.inf):
-        lines.append(f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
-                     f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
-                     f"{fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | {steps_text(r['steps_to_90_median'])} | "
-                     f"{fmt(r['wall_s_mean'], 4)} |")  # fmt: skip
+        lines.append(
+            f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
+            f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
+            f"{fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | {steps_text(r['steps_to_90_median'])} | "
+            f"{fmt(r['wall_s_mean'], 4)} |"
+        )
     return lines
 
 
@@ -142,9 +154,12 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
     best variant, and the phrases the summary quotes."""
     if not found:
         return [], []
-    lines = [f"Loc-FACMAC here is its best partition, **{found[0]['variant']}**.", "",
-             "| baseline | its final return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) |",
-             "|---|---:|---:|---:|"]  # fmt: skip
+    lines = [
+        f"Loc-FACMAC here is its best partition, **{found[0]['variant']}**.",
+        "",
+        "| baseline | its final return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) |",
+        "|---|---:|---:|---:|",
+    ]
     said = []
     for c in found:
         # a baseline that scored 0 has no percentage to improve on: give the two means instead
@@ -163,26 +178,44 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
     return lines, said
 
 
-def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows: list[dict[str, Any]],
-                table: list[dict[str, Any]], claims: list[dict[str, Any]]) -> list[str]:  # fmt: skip
+def env_section(
+    out: Path,
+    study: StudyConfig,
+    env: str,
+    cells: list[Cell],
+    rows: list[dict[str, Any]],
+    table: list[dict[str, Any]],
+    claims: list[dict[str, Any]],
+) -> list[str]:
     figures = out / "figures"
     lines = [f"## {env}", ""]
     discovery = out / env / "discovery"
     if (discovery / "discovery.json").is_file():
         found = json.loads((discovery / "discovery.json").read_text())
         r = found["recovery"]
-        lines += ["### Dependency structure", "",
-                  f"Discovery: {found['env_steps']:,} env steps in {found['wall_s']:.0f} s; threshold "
-                  f"{found['threshold']['rule']} = {found['threshold']['value']:.3g} gave {len(found['edges'])} edges. "
-                  f"Against the env's true graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
-                  f"f1 {r['f1']:.2f}, ROC AUC of xi {r['roc_auc']:.2f}.", "",
-                  f"![xi heatmap]({env}/discovery/xi_heatmap.png) ![discovered graph]({env}/discovery/graph.png)", ""]  # fmt: skip
+        lines += [
+            "### Dependency structure",
+            "",
+            f"Discovery: {found['env_steps']:,} env steps in {found['wall_s']:.0f} s; threshold "
+            f"{found['threshold']['rule']} = {found['threshold']['value']:.3g} gave {len(found['edges'])} edges. "
+            f"Against the env's true graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
+            f"f1 {r['f1']:.2f}, ROC AUC of xi {r['roc_auc']:.2f}.",
+            "",
+            f"![xi heatmap]({env}/discovery/xi_heatmap.png) ![discovered graph]({env}/discovery/graph.png)",
+            "",
+        ]
     chosen = list(dict.fromkeys((c.partition, c.blocks) for c in cells if c.alg in ("locfacmac", "lomaq")))
     if chosen:
         hop_graph = graph_of(cells[0])
         draw_partitions(hop_graph, chosen, figures / f"{env}_partitions.png", f"{env}: partitions trained")
-        lines += ["### Partitions trained", "", f"![partitions](figures/{env}_partitions.png)", "",
-                  "| partition | blocks |", "|---|---|"]  # fmt: skip
+        lines += [
+            "### Partitions trained",
+            "",
+            f"![partitions](figures/{env}_partitions.png)",
+            "",
+            "| partition | blocks |",
+            "|---|---|",
+        ]
         lines += [f"| {label} | {json.dumps([list(b) for b in blocks])} |" for label, blocks in chosen]
         lines.append("")
     bests = (best_of(table, alg) for alg in dict.fromkeys(r["alg"] for r in table))
@@ -193,10 +226,14 @@ def env_section(out: Path, study: StudyConfig, env: str, cells: list[Cell], rows
     if len(partitioned) > 1:
         draw_curves(out, cells, partitioned, figures / f"{env}_curves_partitions.png", f"{env}: partitions")
         lines += [f"![curves per partition](figures/{env}_curves_partitions.png)", ""]
-    lines += ["### Final greedy return", "",
-              f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
-              "stratified-bootstrap interval; AUC is the learning curve's mean height; steps to 90% is the median "
-              "first step reaching 90% of the best test return seen on this env.", ""]  # fmt: skip
+    lines += [
+        "### Final greedy return",
+        "",
+        f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
+        "stratified-bootstrap interval; AUC is the learning curve's mean height; steps to 90% is the median "
+        "first step reaching 90% of the best test return seen on this env.",
+        "",
+    ]
     lines += final_table(table) + [""]
     improvement, said = comparison_lines(comparisons(rows, table, env))
     if improvement:
@@ -221,10 +258,12 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims:
     if not finished:
         return f"No cell of {env} finished."
     best = max(finished, key=lambda r: r["final_mean"])
-    text = (f"On {env} the best variant is **{best['variant']}** ({best['n_blocks']} blocks, mixer cost "
-            f"{best['mixer_cost']}): final greedy return {fmt(best['final_mean'])} "
-            f"(95% CI {fmt(best['final_ci_low'])} to {fmt(best['final_ci_high'])}, {best['seeds']} seeds), "
-            f"trained in {fmt(best['wall_s_mean'], 4)} s per cell.")  # fmt: skip
+    text = (
+        f"On {env} the best variant is **{best['variant']}** ({best['n_blocks']} blocks, mixer cost "
+        f"{best['mixer_cost']}): final greedy return {fmt(best['final_mean'])} "
+        f"(95% CI {fmt(best['final_ci_low'])} to {fmt(best['final_ci_high'])}, {best['seeds']} seeds), "
+        f"trained in {fmt(best['wall_s_mean'], 4)} s per cell."
+    )
     ours = best_of(table, "locfacmac")
     if ours is not None and said:
         text += f" Loc-FACMAC's best partition ({ours['variant']}) scores {'; '.join(said)}."
@@ -237,17 +276,22 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims:
     return text
 
 
-def write_report(out: Path, study: StudyConfig, cells: list[Cell], rows: list[dict[str, Any]],
-                 table: list[dict[str, Any]]) -> Path:  # fmt: skip
+def write_report(
+    out: Path, study: StudyConfig, cells: list[Cell], rows: list[dict[str, Any]], table: list[dict[str, Any]]
+) -> Path:
     """Figures under ``figures/`` and ``report.md``; returns the report's path."""
     done = sum(r["status"] == "done" for r in rows)
-    lines = [f"# Study: {study.name}", "",
-             f"Written by `locfac study` on {time.strftime('%Y-%m-%d %H:%M %Z')} ({os.cpu_count()} CPUs). "
-             f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
-             f"{', '.join(study.algorithms)} on "
-             f"{', '.join(f'{e.key} ({e.steps or study.steps:,} env steps per cell)' for e in study.envs)}, "
-             f"seeds {list(study.seeds)}, kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
-             "Loc-FACMAC against the baselines: `comparisons.csv`; the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.", ""]  # fmt: skip
+    lines = [
+        f"# Study: {study.name}",
+        "",
+        f"Written by `locfac study` on {time.strftime('%Y-%m-%d %H:%M %Z')} ({os.cpu_count()} CPUs). "
+        f"{len(rows)} cells ({done} done, {len(rows) - done} not): "
+        f"{', '.join(study.algorithms)} on "
+        f"{', '.join(f'{e.key} ({e.steps or study.steps:,} env steps per cell)' for e in study.envs)}, "
+        f"seeds {list(study.seeds)}, kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
+        "Loc-FACMAC against the baselines: `comparisons.csv`; the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.",
+        "",
+    ]
     every_claim = []
     for entry in study.envs:
         env_cells = [c for c in cells if c.env == entry.key]

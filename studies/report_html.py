@@ -13,9 +13,11 @@ from pathlib import Path
 
 from groundwork.files import write_text
 
-STYLE = ("body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
-         "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}"
-         "th{background:#f3f3f3}td.n{text-align:right}img{max-width:100%;margin:4px}code{background:#f3f3f3}")  # fmt: skip
+STYLE = (
+    "body{font-family:system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}"
+    "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}"
+    "th{background:#f3f3f3}td.n{text-align:right}img{max-width:100%;margin:4px}code{background:#f3f3f3}"
+)
 IMAGE = re.compile(r"!\[([^\]]*)\]\(([^)]+)\)")
 
 
@@ -43,8 +45,15 @@ def table(rows: list[str], base: Path) -> str:
     cells = [[c.strip() for c in row.strip().strip("|").split("|")] for row in rows]
     align = ["n" if c.endswith(":") else "" for c in cells[1]] if len(cells) > 1 else []
     head = "".join(f"<th>{inline(c, base)}</th>" for c in cells[0])
-    body = "".join("<tr>" + "".join(f'<td class="{align[k] if k < len(align) else ""}">{inline(c, base)}</td>'
-                                    for k, c in enumerate(row)) + "</tr>" for row in cells[2:])  # fmt: skip
+    body = "".join(
+        "<tr>"
+        + "".join(
+            f'<td class="{align[k] if k < len(align) else ""}">{inline(c, base)}</td>'
+            for k, c in enumerate(row)
+        )
+        + "</tr>"
+        for row in cells[2:]
+    )
     return f"<table><tr>{head}</tr>{body}</table>"
 
 

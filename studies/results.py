@@ -37,17 +37,58 @@ from studies.cell_run import read_result
 from studies.cells import Cell
 from studies.stats import improvement_percent, iqm, probability_of_improvement, stratified_bootstrap
 
-RESULT_COLUMNS = ("env", "alg", "partition", "variant", "kappa", "seed", "status", "final_return",
-                  "final_return_low", "final_return_high", "best_test_return", "auc", "steps_to_90", "t_env",
-                  "wall_s", "env_steps_per_s", "n_blocks", "mixer_cost", "largest_neighbourhood", "blocks",
-                  "error")  # fmt: skip
+RESULT_COLUMNS = (
+    "env",
+    "alg",
+    "partition",
+    "variant",
+    "kappa",
+    "seed",
+    "status",
+    "final_return",
+    "final_return_low",
+    "final_return_high",
+    "best_test_return",
+    "auc",
+    "steps_to_90",
+    "t_env",
+    "wall_s",
+    "env_steps_per_s",
+    "n_blocks",
+    "mixer_cost",
+    "largest_neighbourhood",
+    "blocks",
+    "error",
+)
 TIMING = ("wall_s", "env_steps_per_s")
-AGGREGATE_COLUMNS = ("env", "variant", "alg", "partition", "kappa", "n_blocks", "mixer_cost", "seeds",
-                     "final_mean", "final_ci_low", "final_ci_high", "final_iqm", "final_median", "auc_mean",
-                     "steps_to_90_median", "wall_s_mean")  # fmt: skip
+AGGREGATE_COLUMNS = (
+    "env",
+    "variant",
+    "alg",
+    "partition",
+    "kappa",
+    "n_blocks",
+    "mixer_cost",
+    "seeds",
+    "final_mean",
+    "final_ci_low",
+    "final_ci_high",
+    "final_iqm",
+    "final_median",
+    "auc_mean",
+    "steps_to_90_median",
+    "wall_s_mean",
+)
 
-COMPARISON_COLUMNS = ("env", "variant", "baseline", "mean", "baseline_mean", "improvement_percent",
-                      "probability_of_improvement")  # fmt: skip
+COMPARISON_COLUMNS = (
+    "env",
+    "variant",
+    "baseline",
+    "mean",
+    "baseline_mean",
+    "improvement_percent",
+    "probability_of_improvement",
+)
 
 
 def read_curve(cell_dir: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -76,19 +117,30 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
         curves[cell.path] = (t, y)
         done = result["status"] == "done"
         wall = result.get("train_wall_s", float("nan"))
-        rows.append({
-            "env": cell.env, "alg": cell.alg, "partition": cell.partition, "variant": cell.variant,
-            "kappa": cell.kappa, "seed": cell.seed, "status": result["status"],
-            "final_return": result.get("final_return", float("nan")) if done else float("nan"),
-            "final_return_low": result.get("final_return_low", float("nan")),
-            "final_return_high": result.get("final_return_high", float("nan")),
-            "best_test_return": float(y.max()) if len(y) else float("nan"), "auc": curve_auc(t, y),
-            "t_env": result.get("t_env", int(t[-1]) if len(t) else 0), "wall_s": wall,
-            "env_steps_per_s": result["t_env"] / wall if done and wall > 0 else float("nan"),
-            "n_blocks": len(cell.blocks), "mixer_cost": cell.mixer_cost,
-            "largest_neighbourhood": cell.largest_neighbourhood,
-            "blocks": json.dumps([list(b) for b in cell.blocks]), "error": result.get("error", ""),
-        })  # fmt: skip
+        rows.append(
+            {
+                "env": cell.env,
+                "alg": cell.alg,
+                "partition": cell.partition,
+                "variant": cell.variant,
+                "kappa": cell.kappa,
+                "seed": cell.seed,
+                "status": result["status"],
+                "final_return": result.get("final_return", float("nan")) if done else float("nan"),
+                "final_return_low": result.get("final_return_low", float("nan")),
+                "final_return_high": result.get("final_return_high", float("nan")),
+                "best_test_return": float(y.max()) if len(y) else float("nan"),
+                "auc": curve_auc(t, y),
+                "t_env": result.get("t_env", int(t[-1]) if len(t) else 0),
+                "wall_s": wall,
+                "env_steps_per_s": result["t_env"] / wall if done and wall > 0 else float("nan"),
+                "n_blocks": len(cell.blocks),
+                "mixer_cost": cell.mixer_cost,
+                "largest_neighbourhood": cell.largest_neighbourhood,
+                "blocks": json.dumps([list(b) for b in cell.blocks]),
+                "error": result.get("error", ""),
+            }
+        )
     for env in {r["env"] for r in rows}:
         best = np.nanmax([r["best_test_return"] for r in rows if r["env"] == env] + [-math.inf])
         bar = best - 0.1 * abs(best)
@@ -101,8 +153,13 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
 
 
 def final_scores(rows: list[dict[str, Any]], env: str, variant: str) -> np.ndarray:
-    return np.array([r["final_return"] for r in rows if r["env"] == env and r["variant"] == variant
-                     and r["status"] == "done"])  # fmt: skip
+    return np.array(
+        [
+            r["final_return"]
+            for r in rows
+            if r["env"] == env and r["variant"] == variant and r["status"] == "done"
+        ]
+    )
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -115,18 +172,28 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         mine = [r for r in rows if r["env"] == env and r["variant"] == variant and r["status"] == "done"]
         scores = np.array([r["final_return"] for r in mine])
         low, high = stratified_bootstrap([scores], np.mean) if len(scores) else (float("nan"), float("nan"))
-        table.append({
-            "env": env, "variant": variant, "alg": first["alg"], "partition": first["partition"],
-            "kappa": first["kappa"], "n_blocks": first["n_blocks"], "mixer_cost": first["mixer_cost"],
-            "seeds": len(scores), "final_mean": float(np.mean(scores)) if len(scores) else float("nan"),
-            "final_ci_low": low, "final_ci_high": high,
-            "final_iqm": iqm(scores) if len(scores) else float("nan"),
-            "final_median": float(np.median(scores)) if len(scores) else float("nan"),
-            "auc_mean": float(np.mean([r["auc"] for r in mine])) if mine else float("nan"),
-            "steps_to_90_median": float(np.nanmedian([r["steps_to_90"] for r in mine]))
-            if mine and any(np.isfinite(r["steps_to_90"]) for r in mine) else float("nan"),
-            "wall_s_mean": float(np.mean([r["wall_s"] for r in mine])) if mine else float("nan"),
-        })  # fmt: skip
+        table.append(
+            {
+                "env": env,
+                "variant": variant,
+                "alg": first["alg"],
+                "partition": first["partition"],
+                "kappa": first["kappa"],
+                "n_blocks": first["n_blocks"],
+                "mixer_cost": first["mixer_cost"],
+                "seeds": len(scores),
+                "final_mean": float(np.mean(scores)) if len(scores) else float("nan"),
+                "final_ci_low": low,
+                "final_ci_high": high,
+                "final_iqm": iqm(scores) if len(scores) else float("nan"),
+                "final_median": float(np.median(scores)) if len(scores) else float("nan"),
+                "auc_mean": float(np.mean([r["auc"] for r in mine])) if mine else float("nan"),
+                "steps_to_90_median": float(np.nanmedian([r["steps_to_90"] for r in mine]))
+                if mine and any(np.isfinite(r["steps_to_90"]) for r in mine)
+                else float("nan"),
+                "wall_s_mean": float(np.mean([r["wall_s"] for r in mine])) if mine else float("nan"),
+            }
+        )
     return table
 
 
@@ -148,11 +215,19 @@ def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: st
     for alg in dict.fromkeys(t["alg"] for t in table):
         base = best_of(table, alg) if alg != "locfacmac" else None
         if base is not None:
-            found.append({"env": env, "variant": ours["variant"], "baseline": base["variant"],
-                          "mean": ours["final_mean"], "baseline_mean": base["final_mean"],
-                          "improvement_percent": improvement_percent(ours["final_mean"], base["final_mean"]),
-                          "probability_of_improvement": probability_of_improvement(
-                              [final_scores(rows, env, ours["variant"])], [final_scores(rows, env, base["variant"])])})  # fmt: skip
+            found.append(
+                {
+                    "env": env,
+                    "variant": ours["variant"],
+                    "baseline": base["variant"],
+                    "mean": ours["final_mean"],
+                    "baseline_mean": base["final_mean"],
+                    "improvement_percent": improvement_percent(ours["final_mean"], base["final_mean"]),
+                    "probability_of_improvement": probability_of_improvement(
+                        [final_scores(rows, env, ours["variant"])], [final_scores(rows, env, base["variant"])]
+                    ),
+                }
+            )
     return found
 
 

@@ -21,9 +21,14 @@ def iqm(scores: np.ndarray) -> float:
     return float(stats.trim_mean(np.asarray(scores, dtype=float), 0.25))
 
 
-def stratified_bootstrap(tasks: Sequence[np.ndarray], statistic: Callable[[np.ndarray], float],
-                         replicates: int = REPLICATES, seed: int = 0,
-                         level: float = 0.95) -> tuple[float, float]:  # fmt: skip
+def stratified_bootstrap(
+    tasks: Sequence[np.ndarray],
+    statistic: Callable[[np.ndarray], float],
+    *,
+    replicates: int = REPLICATES,
+    seed: int = 0,
+    level: float = 0.95,
+) -> tuple[float, float]:
     """The ``level`` percentile interval of ``statistic`` over the pooled scores of ``tasks``."""
     rng = np.random.default_rng(seed)
     arrays = [np.asarray(t, dtype=float) for t in tasks if len(t)]
@@ -37,8 +42,9 @@ def stratified_bootstrap(tasks: Sequence[np.ndarray], statistic: Callable[[np.nd
     return float(low), float(high)
 
 
-def bootstrap_mean_band(curves: np.ndarray, replicates: int = REPLICATES, seed: int = 0,
-                        level: float = 0.95) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def bootstrap_mean_band(
+    curves: np.ndarray, *, replicates: int = REPLICATES, seed: int = 0, level: float = 0.95
+) -> tuple[np.ndarray, np.ndarray]:
     """Pointwise interval of the mean of ``curves [S, T]`` (seeds x points), for curve bands."""
     rng = np.random.default_rng(seed)
     s = curves.shape[0]

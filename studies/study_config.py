@@ -102,14 +102,18 @@ class PartitionSettings:
             if isinstance(spec, dict):
                 ((label, value),) = spec.items() if len(spec) == 1 else ((None, None),)
                 if not is_label(label) or not isinstance(value, (list, str)):
-                    raise InvalidInput(f"study partitions: a partition of your own is {{label: [[agents], ...]}} "
-                                       f"or {{label: SPEC}} with a label of letters, digits, - and _; got {spec!r}")  # fmt: skip
+                    raise InvalidInput(
+                        f"study partitions: a partition of your own is {{label: [[agents], ...]}} "
+                        f"or {{label: SPEC}} with a label of letters, digits, - and _; got {spec!r}"
+                    )
                 found.append((label, PartitionSpec.parse(value)))
             elif isinstance(spec, str) and (spec in NAMED_SPECS or ".json" in spec.lower()):
                 found.append((spec_label(spec), PartitionSpec.parse(spec)))
             else:
-                raise InvalidInput(f"study partitions: fixed reference {spec!r} is not one of "
-                                   f"{', '.join(NAMED_SPECS)}, a .json file, file.json#N or {{label: blocks}}")  # fmt: skip
+                raise InvalidInput(
+                    f"study partitions: fixed reference {spec!r} is not one of "
+                    f"{', '.join(NAMED_SPECS)}, a .json file, file.json#N or {{label: blocks}}"
+                )
         return tuple(found)
 
     def validate(self) -> None:
@@ -178,12 +182,22 @@ class StudyConfig:
             for _, spec in self.partitions.references:
                 resolve_partition(spec, env)
             for alg in self.algorithms:
-                resolve_train_config({**self.train, **entry.train, "env": entry.name, "env_args": dict(entry.args),
-                                      "alg": alg, "steps": entry.steps or self.steps})  # fmt: skip
+                resolve_train_config(
+                    {
+                        **self.train,
+                        **entry.train,
+                        "env": entry.name,
+                        "env_args": dict(entry.args),
+                        "alg": alg,
+                        "steps": entry.steps or self.steps,
+                    }
+                )
         free = [a for a in self.algorithms if ALGORITHMS[a].partition is None]
         if free and not (self.partitions.fixed or (self.discovery.enabled and self.partitions.top)):
-            raise InvalidInput(f"study: {', '.join(free)} need partitions; set partitions.top with discovery "
-                               "enabled, or partitions.fixed")  # fmt: skip
+            raise InvalidInput(
+                f"study: {', '.join(free)} need partitions; set partitions.top with discovery "
+                "enabled, or partitions.fixed"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -251,8 +265,9 @@ def study_from_mapping(data: dict[str, Any], owner: str = "study") -> StudyConfi
     return config_from_overrides(StudyConfig, data, owner)
 
 
-def load_study(preset: str | None = None, path: str | None = None,
-               overrides: dict[str, Any] | None = None) -> StudyConfig:  # fmt: skip
+def load_study(
+    preset: str | None = None, path: str | None = None, overrides: dict[str, Any] | None = None
+) -> StudyConfig:
     """The study of a preset name or a YAML file (exactly one of them), with fields replaced
     by ``overrides``: a top-level field (``locfac study --set steps=100000``) or, dotted,
     one field of a section (``--set partitions.top=1``, ``--set train.num_envs=16``)."""

@@ -9,8 +9,9 @@ from locfacmac.envs import make_env
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 10_000), rows=st.integers(1, 3), cols=st.integers(1, 4),
-       overlap=st.floats(0.0, 0.6))  # fmt: skip
+@given(
+    seed=st.integers(0, 10_000), rows=st.integers(1, 3), cols=st.integers(1, 4), overlap=st.floats(0.0, 0.6)
+)
 def test_robots_never_leave_their_regions(seed, rows, cols, overlap):
     env = make_env("bcn", num_envs=16, seed=seed, rows=rows, cols=cols, overlap=overlap)
     env.reset()

@@ -8,8 +8,15 @@ from locfacmac.envs import make_env
 
 
 def test_collected_episodes_match_the_env_and_mask_after_the_end():
-    env = make_env("hallway", num_envs=16, seed=0, groups=[[0, 1], [2]], chain_length=2,
-                   episode_limit=20, autoreset_mode="disabled")  # fmt: skip
+    env = make_env(
+        "hallway",
+        num_envs=16,
+        seed=0,
+        groups=[[0, 1], [2]],
+        chain_length=2,
+        episode_limit=20,
+        autoreset_mode="disabled",
+    )
     gen = torch.Generator().manual_seed(0)
     batch = collect_episodes(env, lambda obs, state, t: env.random_actions(gen))
     lengths = batch.mask.sum(1)
@@ -48,8 +55,15 @@ def test_buffer_is_a_ring_and_samples_distinct_trimmed_episodes():
 
 
 def test_buffer_state_round_trip_keeps_every_step_of_every_episode_and_nothing_past_them():
-    env = make_env("hallway", num_envs=6, seed=0, groups=[[0, 1], [2]], chain_length=2, episode_limit=30,
-                   autoreset_mode="disabled")  # fmt: skip
+    env = make_env(
+        "hallway",
+        num_envs=6,
+        seed=0,
+        groups=[[0, 1], [2]],
+        chain_length=2,
+        episode_limit=30,
+        autoreset_mode="disabled",
+    )
     buffer = EpisodeBuffer(8, 30, 3, env.obs_dim, env.state_dim)
     gen = torch.Generator().manual_seed(2)
     for _ in range(2):
@@ -81,9 +95,14 @@ def marked_episodes(marks, rewarded):
     k = len(marks)
     rewards = torch.zeros(k, 1, 1)
     rewards[torch.tensor(rewarded, dtype=torch.bool)] = 1.0
-    return EpisodeBatch(obs=torch.tensor(marks, dtype=torch.float32).view(k, 1, 1, 1).expand(k, 2, 1, 1).clone(),
-                        state=torch.zeros(k, 2, 1), actions=torch.zeros(k, 1, 1, dtype=torch.long), rewards=rewards,
-                        terminated=torch.ones(k, 1), mask=torch.ones(k, 1))  # fmt: skip
+    return EpisodeBatch(
+        obs=torch.tensor(marks, dtype=torch.float32).view(k, 1, 1, 1).expand(k, 2, 1, 1).clone(),
+        state=torch.zeros(k, 2, 1),
+        actions=torch.zeros(k, 1, 1, dtype=torch.long),
+        rewards=rewards,
+        terminated=torch.ones(k, 1),
+        mask=torch.ones(k, 1),
+    )
 
 
 def held_marks(buffer):

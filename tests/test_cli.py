@@ -32,8 +32,9 @@ def test_every_command_has_help(command, capsys):
 
 
 def test_a_reader_that_stops_early_gets_no_traceback():
-    proc = subprocess.Popen([sys.executable, "-m", "studies.cli", "envs", "list"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)  # fmt: skip
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "studies.cli", "envs", "list"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
     proc.stdout.close()  # like `| head` exiting before the first line arrives
     err = proc.stderr.read().decode()
     assert proc.wait() == 1
@@ -87,8 +88,22 @@ def test_envs_list_and_graph(capsys):
 
 
 def test_envs_step_reports_returns_and_speed(capsys):
-    main(["envs", "step", "--env", "hallway", "--env-arg", "groups=[[0,1],[2,3]]",
-          "--env-arg", "chain_length=2", "--num-envs", "64", "--steps", "50"])  # fmt: skip
+    main(
+        [
+            "envs",
+            "step",
+            "--env",
+            "hallway",
+            "--env-arg",
+            "groups=[[0,1],[2,3]]",
+            "--env-arg",
+            "chain_length=2",
+            "--num-envs",
+            "64",
+            "--steps",
+            "50",
+        ]
+    )
     out = capsys.readouterr().out
     assert "3200 env-steps" in out and "episodes ended" in out and "env-steps/s" in out
 
@@ -116,8 +131,9 @@ def test_envs_render_writes_a_gif(tmp_path, capsys):
     ],
 )
 def test_bad_input_is_one_line_and_exit_code_2(args, message, tmp_path):
-    result = subprocess.run([sys.executable, "-m", "studies.cli", *args], capture_output=True,
-                            text=True, cwd=tmp_path)  # fmt: skip
+    result = subprocess.run(
+        [sys.executable, "-m", "studies.cli", *args], capture_output=True, text=True, cwd=tmp_path
+    )
     assert result.returncode == 2
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], result.stderr

@@ -9,8 +9,16 @@ import pytest
 from depgraph.exports import load_graph
 from studies.cli import main
 
-HALLWAY = ["--env", "hallway", "--env-arg", "groups=[[0,1],[2,3]]", "--env-arg", "chain_length=2",
-           "--env-arg", "episode_limit=30"]  # fmt: skip
+HALLWAY = [
+    "--env",
+    "hallway",
+    "--env-arg",
+    "groups=[[0,1],[2,3]]",
+    "--env-arg",
+    "chain_length=2",
+    "--env-arg",
+    "episode_limit=30",
+]
 
 
 def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_finds_them(tmp_path, capsys):
@@ -22,8 +30,16 @@ def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_find
     summary = json.loads((tmp_path / "discovery.json").read_text())
     assert summary["edges"] == [[0, 1], [2, 3]] and summary["recovery"]["f1"] == 1.0
     assert summary["recovery"]["roc_auc"] == 1.0 and summary["threshold"]["rule"] == "otsu"
-    for name in ("xi.csv", "graph.graphml", "graph.json", "edges.csv", "adjacency.csv", "edge_index.pt",
-                 "xi_heatmap.png", "graph.png"):  # fmt: skip
+    for name in (
+        "xi.csv",
+        "graph.graphml",
+        "graph.json",
+        "edges.csv",
+        "adjacency.csv",
+        "edge_index.pt",
+        "xi_heatmap.png",
+        "graph.png",
+    ):
         assert (tmp_path / name).stat().st_size > 0, name
     assert sorted(load_graph(tmp_path / "graph.graphml", 4).edges) == [(0, 1), (2, 3)]
     assert "f1 1.00" in capsys.readouterr().out
@@ -50,8 +66,13 @@ def test_discovery_defaults_come_from_the_env_beneath_what_the_caller_gives():
         0.5,
     )
     bcn = discover_config({"env": "bcn", "steps": 1000})
-    assert (bcn.steps, bcn.num_envs, bcn.normalise, bcn.reward_reserve, bcn.pair_policy) == (1000, 8, "none", 0.0,
-                                                                                              "greedy")  # fmt: skip
+    assert (bcn.steps, bcn.num_envs, bcn.normalise, bcn.reward_reserve, bcn.pair_policy) == (
+        1000,
+        8,
+        "none",
+        0.0,
+        "greedy",
+    )
 
 
 def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tmp_path):
@@ -59,8 +80,20 @@ def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tm
     # seeds 0, 1, 2 put a non-neighbour pair at 0.6 of the weakest neighbour pair and Otsu
     # took it in; at 60000 each of the three gave exactly the line, the weakest neighbour
     # pair 3.8-4.9 times the strongest other pair (75-110 s each on 2 busy cores)
-    main(["discover", "--env", "multi_cartpole", "--env-arg", "n_agents=4", "--steps", "60000", "--quiet",
-          "--out", str(tmp_path)])  # fmt: skip
+    main(
+        [
+            "discover",
+            "--env",
+            "multi_cartpole",
+            "--env-arg",
+            "n_agents=4",
+            "--steps",
+            "60000",
+            "--quiet",
+            "--out",
+            str(tmp_path),
+        ]
+    )
     summary = json.loads((tmp_path / "discovery.json").read_text())
     assert summary["edges"] == [[0, 1], [1, 2], [2, 3]], np.load(tmp_path / "xi.npy")
     assert summary["recovery"]["f1"] == 1.0 and summary["threshold"]["rule"] == "otsu"
@@ -88,8 +121,15 @@ def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, me
 def test_sequential_mode_trains_one_critic_per_pair_and_fills_xi():
     from depgraph.discovery import discover, discover_config
 
-    config = discover_config({"env": "hallway", "env_args": {"groups": [[0, 1], [2]], "chain_length": 2,
-                              "episode_limit": 10}, "steps": 300, "num_envs": 4, "mode": "sequential"})  # fmt: skip
+    config = discover_config(
+        {
+            "env": "hallway",
+            "env_args": {"groups": [[0, 1], [2]], "chain_length": 2, "episode_limit": 10},
+            "steps": 300,
+            "num_envs": 4,
+            "mode": "sequential",
+        }
+    )
     found = discover(config, show_progress=False)
     # one run per ordered pair, each collecting 4 episodes of at most 10 steps at a time until 300
     assert 6 * 300 <= found.env_steps < 6 * (300 + 4 * 10)

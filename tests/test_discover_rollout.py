@@ -38,8 +38,15 @@ def test_four_carts_give_the_line_and_the_budget_is_what_was_stepped():
 
 def test_the_same_seed_gives_the_same_xi_and_another_seed_another():
     def xi(seed):
-        config = discover_config({"env": "hallway", "env_args": {"groups": [[0, 1], [2, 3]], "chain_length": 2},
-                                  "mode": "rollout", "rollout_states": 64, "seed": seed})  # fmt: skip
+        config = discover_config(
+            {
+                "env": "hallway",
+                "env_args": {"groups": [[0, 1], [2, 3]], "chain_length": 2},
+                "mode": "rollout",
+                "rollout_states": 64,
+                "seed": seed,
+            }
+        )
         return discover(config, show_progress=False).raw
 
     first = xi(0)
@@ -62,12 +69,14 @@ def test_the_influence_is_the_largest_spread_over_a_j_at_any_first_action_of_i()
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        *((["--set", f"{key}=0"], f"discover: {key} must be a positive integer, got 0")
-          for key in ("rollout_states", "rollout_repeats", "rollout_horizon")),
+        *(
+            (["--set", f"{key}=0"], f"discover: {key} must be a positive integer, got 0")
+            for key in ("rollout_states", "rollout_repeats", "rollout_horizon")
+        ),
         (["--steps", "1000"], "--steps and --num-envs do not apply to --mode rollout"),
         (["--num-envs", "4"], "--steps and --num-envs do not apply to --mode rollout"),
     ],
-)  # fmt: skip
+)
 def test_bad_rollout_settings_fail_before_any_work(tmp_path, capsys, extra, message):
     with pytest.raises(SystemExit) as exit_:
         main(["discover", "--env", "bcn", "--mode", "rollout", *extra, "--out", str(tmp_path / "d")])

@@ -1,4 +1,4 @@
-"""Every registered environment meets the contract of DESIGN.md, and its vectorised
+"""Every registered environment meets the contract of ARCHITECTURE.md, and its vectorised
 step equals a plain per-copy Python loop."""
 
 import networkx as nx

@@ -1,4 +1,4 @@
-"""Hallway rules checked on hand-made positions (DESIGN.md, paper Section V-A-1)."""
+"""Hallway rules checked on hand-made positions (ARCHITECTURE.md, "The environment contract"; paper Section V-A-1)."""
 
 import pytest
 import torch
@@ -10,8 +10,15 @@ STAY, TOWARDS, AWAY = 0, 1, 2
 
 
 def hallway(groups, chain_length=4, episode_limit=300, num_envs=1, **kw):
-    env = make_env("hallway", num_envs=num_envs, seed=0, groups=groups, chain_length=chain_length,
-                   episode_limit=episode_limit, **kw)  # fmt: skip
+    env = make_env(
+        "hallway",
+        num_envs=num_envs,
+        seed=0,
+        groups=groups,
+        chain_length=chain_length,
+        episode_limit=episode_limit,
+        **kw,
+    )
     env.reset()
     return env
 

@@ -21,8 +21,18 @@ SMALL = {"groups": [[0, 1], [2, 3, 4]], "chain_length": 3, "episode_limit": 12}
 
 
 def small_config(**overrides):
-    base = dict(env="hallway", env_args=SMALL, steps=400, num_envs=8, batch_size=8, log_interval=200,
-                checkpoint_interval=200, test_episodes=4, buffer_episodes=64, epsilon_anneal_steps=300)  # fmt: skip
+    base = dict(
+        env="hallway",
+        env_args=SMALL,
+        steps=400,
+        num_envs=8,
+        batch_size=8,
+        log_interval=200,
+        checkpoint_interval=200,
+        test_episodes=4,
+        buffer_episodes=64,
+        epsilon_anneal_steps=300,
+    )
     base.update(overrides)
     return resolve_train_config(base)
 
@@ -46,8 +56,9 @@ def test_with_gamma_zero_each_block_target_is_exactly_its_summed_local_reward(al
     run = build_run(config)
     batch = random_batch(make_env("hallway", 16, seed=3, autoreset_mode="disabled", **SMALL)).trimmed()
     while batch.rewards.sum() == 0:  # make sure some group scored
-        batch = random_batch(make_env("hallway", 16, seed=int(torch.randint(100, (1,))),
-                                      autoreset_mode="disabled", **SMALL)).trimmed()  # fmt: skip
+        batch = random_batch(
+            make_env("hallway", 16, seed=int(torch.randint(100, (1,))), autoreset_mode="disabled", **SMALL)
+        ).trimmed()
     from locfacmac.learners.common import agent_inputs
 
     steps = Steps.of(batch.mask)
@@ -148,15 +159,33 @@ def test_baselines_fix_their_partition_and_kappa():
 def test_defaults_are_the_papers_table(env, anneal, batch, lr):
     c = resolve_train_config({"env": env})
     assert (c.epsilon_anneal_steps, c.batch_size, c.critic_lr) == (anneal, batch, lr)
-    assert (c.epsilon_start, c.epsilon_finish, c.gamma, c.kappa, c.actor_lr, c.td_lambda,
-            c.target_update_rate) == (1.0, 0.05, 0.99, 1, 0.0025, 0.2, 0.5)  # fmt: skip
+    assert (
+        c.epsilon_start,
+        c.epsilon_finish,
+        c.gamma,
+        c.kappa,
+        c.actor_lr,
+        c.td_lambda,
+        c.target_update_rate,
+    ) == (1.0, 0.05, 0.99, 1, 0.0025, 0.2, 0.5)
     assert (c.hidden, c.critic_hidden, c.mixing_embed, c.share_params) == (64, 64, 32, False)
 
 
 def test_thirty_two_agents_in_thirty_two_blocks_train_without_code_changes(tmp_path):
-    config = resolve_train_config(dict(env="multi_cartpole", env_args={"n_agents": 32, "episode_limit": 20},
-                                       alg="locfacmac", partition="singletons", steps=300, num_envs=4,
-                                       batch_size=4, log_interval=150, test_episodes=2, buffer_episodes=16))  # fmt: skip
+    config = resolve_train_config(
+        dict(
+            env="multi_cartpole",
+            env_args={"n_agents": 32, "episode_limit": 20},
+            alg="locfacmac",
+            partition="singletons",
+            steps=300,
+            num_envs=4,
+            batch_size=4,
+            log_interval=150,
+            test_episodes=2,
+            buffer_episodes=16,
+        )
+    )
     result = train(config, tmp_path, show_progress=False)
     header = (tmp_path / "metrics.csv").read_text().splitlines()[0].split(",")
     assert [c for c in header if c.startswith("block_return_")] == [f"block_return_{k}" for k in range(32)]

@@ -26,9 +26,19 @@ def random_return(name, **env_args):
 
 @pytest.mark.parametrize("alg", ["locfacmac", "qmix"])
 def test_small_hallway_learns_well_beyond_random(tmp_path, alg):
-    config = resolve_train_config(dict(env="hallway", env_args=HALLWAY, alg=alg, steps=12_000, num_envs=4,
-                                       batch_size=32, epsilon_anneal_steps=5_000, log_interval=4_000,
-                                       checkpoint_interval=12_000))  # fmt: skip
+    config = resolve_train_config(
+        dict(
+            env="hallway",
+            env_args=HALLWAY,
+            alg=alg,
+            steps=12_000,
+            num_envs=4,
+            batch_size=32,
+            epsilon_anneal_steps=5_000,
+            log_interval=4_000,
+            checkpoint_interval=12_000,
+        )
+    )
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "final.pt", episodes=200, seed=3).mean
     baseline = random_return("hallway", **HALLWAY)
@@ -37,9 +47,18 @@ def test_small_hallway_learns_well_beyond_random(tmp_path, alg):
 
 
 def test_two_cart_poles_triple_the_random_return(tmp_path):
-    config = resolve_train_config(dict(env="multi_cartpole", env_args={"n_agents": 2}, alg="locfacmac",
-                                       steps=80_000, num_envs=8, batch_size=32, log_interval=20_000,
-                                       checkpoint_interval=80_000))  # fmt: skip
+    config = resolve_train_config(
+        dict(
+            env="multi_cartpole",
+            env_args={"n_agents": 2},
+            alg="locfacmac",
+            steps=80_000,
+            num_envs=8,
+            batch_size=32,
+            log_interval=20_000,
+            checkpoint_interval=80_000,
+        )
+    )
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "final.pt", episodes=64, seed=3).mean
     baseline = random_return("multi_cartpole", n_agents=2)

@@ -45,8 +45,15 @@ def test_every_written_form_parses_resolves_and_round_trips(written, blocks):
 def test_files_and_candidates_of_a_partitions_json(tmp_path):
     (tmp_path / "p.json").write_text(json.dumps({"blocks": [[0, 1], [2, 3, 4]]}))
     parts = tmp_path / "partitions.json"
-    parts.write_text(json.dumps({"n_agents": 5, "kappa": 1, "candidates": [{"blocks": [[0, 1, 2, 3, 4]]},
-                                                                            {"blocks": [[0], [1, 2, 3, 4]]}]}))  # fmt: skip
+    parts.write_text(
+        json.dumps(
+            {
+                "n_agents": 5,
+                "kappa": 1,
+                "candidates": [{"blocks": [[0, 1, 2, 3, 4]]}, {"blocks": [[0], [1, 2, 3, 4]]}],
+            }
+        )
+    )
     assert resolve(str(tmp_path / "p.json")) == Partition(GROUPS, 5)
     assert resolve(f"{parts}#1") == Partition([[0], [1, 2, 3, 4]], 5)
     assert resolve(str(parts)) == Partition.single(5)  # candidate 0, the best
@@ -101,8 +108,13 @@ def test_a_resolved_config_holds_no_unfilled_field_and_reads_back_from_its_plain
 def test_each_learner_gets_only_the_fields_it_reads():
     assert "actor_lr" not in {f.name for f in dataclasses.fields(ValueConfig)}
     assert {"actor_lr", "gumbel_temperature"} <= {f.name for f in dataclasses.fields(ActorCriticConfig)}
-    small = {"env": "hallway", "env_args": {"groups": [[0, 1], [2, 3]]}, "test_episodes": 2, "num_envs": 2,
-             "buffer_episodes": 4}  # fmt: skip
+    small = {
+        "env": "hallway",
+        "env_args": {"groups": [[0, 1], [2, 3]]},
+        "test_episodes": 2,
+        "num_envs": 2,
+        "buffer_episodes": 4,
+    }
     for alg, kind in (("qmix", ValueConfig), ("locfacmac", ActorCriticConfig)):
         run = build_run(resolve_train_config({**small, "alg": alg}))
         learner = build_learner(run.task, run.config)

@@ -20,17 +20,28 @@ from studies.study_config import study_from_mapping
 
 TINY = {
     "name": "tiny",
-    "envs": [{"name": "hallway", "label": "h22",
-              "args": {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 20}}],
+    "envs": [
+        {
+            "name": "hallway",
+            "label": "h22",
+            "args": {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 20},
+        }
+    ],
     "discovery": {"steps": 400, "num_envs": 4},
     "partitions": {"top": 1, "fixed": []},  # 400 discovery steps find noise: any partition will do
     "algorithms": ["locfacmac", "qmix"],
     "seeds": [0],
     "steps": 800,
-    "train": {"num_envs": 4, "batch_size": 8, "log_interval": 200, "test_episodes": 4,
-              "checkpoint_interval": 200, "epsilon_anneal_steps": 400},
+    "train": {
+        "num_envs": 4,
+        "batch_size": 8,
+        "log_interval": 200,
+        "test_episodes": 4,
+        "checkpoint_interval": 200,
+        "epsilon_anneal_steps": 400,
+    },
     "evaluation": {"episodes": 8},
-}  # fmt: skip
+}
 
 
 def rows_without_timing(path: Path) -> list[dict]:
@@ -91,9 +102,24 @@ def test_a_study_killed_after_its_first_cell_resumes_and_ends_as_an_uninterrupte
     out = tmp_path / "killed"
     config = tmp_path / "tiny.yaml"
     config.write_text(yaml.safe_dump(TINY))
-    process = subprocess.Popen([sys.executable, "-m", "studies.cli", "study", "--config", str(config), "--out",
-                                str(out), "--workers", "1", "--quiet"], start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "studies.cli",
+            "study",
+            "--config",
+            str(config),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--quiet",
+        ],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and len(list(out.rglob("result.json"))) < 1:
         time.sleep(0.2)
@@ -110,11 +136,34 @@ def test_a_study_killed_after_its_first_cell_resumes_and_ends_as_an_uninterrupte
 
 def test_killing_the_study_process_alone_ends_its_workers(tmp_path):
     config = tmp_path / "tiny.yaml"
-    config.write_text(yaml.safe_dump({**TINY, "steps": 100_000, "discovery": {"enabled": False},
-                                      "partitions": {"top": 0, "fixed": ["groups"]}}))  # fmt: skip
-    process = subprocess.Popen([sys.executable, "-m", "studies.cli", "study", "--config", str(config), "--out",
-                                str(tmp_path / "out"), "--workers", "2", "--quiet"], start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    config.write_text(
+        yaml.safe_dump(
+            {
+                **TINY,
+                "steps": 100_000,
+                "discovery": {"enabled": False},
+                "partitions": {"top": 0, "fixed": ["groups"]},
+            }
+        )
+    )
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "studies.cli",
+            "study",
+            "--config",
+            str(config),
+            "--out",
+            str(tmp_path / "out"),
+            "--workers",
+            "2",
+            "--quiet",
+        ],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(tmp_path.rglob("metrics.csv"))) < 2:
         time.sleep(0.2)
@@ -216,8 +265,10 @@ def test_dotted_settings_replace_one_field_of_a_section(capsys, tmp_path):
     study = load_study(preset="hallway", overrides=settings)
     assert (study.partitions.top, study.partitions.fixed, study.partitions.graph) == (1, ("groups",), "true")
     assert study.train == {"threads": 1, "num_envs": 16} and study.steps == 1000
-    for setting, message in (("partitions.nope=1", "partitions: unknown setting 'nope'"),
-                             ("colours.top=1", "a dotted setting is SECTION.FIELD with SECTION one of")):  # fmt: skip
+    for setting, message in (
+        ("partitions.nope=1", "partitions: unknown setting 'nope'"),
+        ("colours.top=1", "a dotted setting is SECTION.FIELD with SECTION one of"),
+    ):
         with pytest.raises(SystemExit) as exit_info:
             main(["study", "--preset", "hallway", "--out", str(tmp_path / "out"), "--set", setting])
         assert exit_info.value.code == 2
@@ -255,9 +306,18 @@ def test_a_worker_that_dies_fails_its_cell_and_the_rest_run_in_a_new_pool(tmp_pa
     from studies.backends import run_local
     from studies.pipeline import plan_cells
 
-    study = study_from_mapping({**TINY, "algorithms": ["qmix", "locfacmac"], "discovery": {"enabled": False},
-                                "partitions": {"top": 0, "fixed": ["groups"]}})  # fmt: skip
+    study = study_from_mapping(
+        {
+            **TINY,
+            "algorithms": ["qmix", "locfacmac"],
+            "discovery": {"enabled": False},
+            "partitions": {"top": 0, "fixed": ["groups"]},
+        }
+    )
     cells = plan_cells(study, tmp_path, show_progress=False)
-    outcome = {c.alg: r for c, r in run_local(tmp_path, cells, 4, 0, workers=1, work=crash_in_qmix)}
+    outcome = {
+        c.alg: r
+        for c, r in run_local(tmp_path, cells, episodes=4, eval_seed=0, workers=1, work=crash_in_qmix)
+    }
     assert outcome["qmix"]["status"] == "failed" and "worker process died" in outcome["qmix"]["error"]
     assert outcome["locfacmac"]["status"] == "done"  # it had not started when the pool broke

@@ -5,9 +5,21 @@ from studies.results import aggregate
 
 
 def row(alg, partition, seed, final, n_blocks):
-    return {"env": "e", "alg": alg, "partition": partition, "variant": alg if partition == "single" else
-            f"{alg}[{partition}]", "kappa": 1, "seed": seed, "status": "done", "final_return": final,
-            "n_blocks": n_blocks, "mixer_cost": 0, "auc": final, "steps_to_90": float("nan"), "wall_s": 1.0}  # fmt: skip
+    return {
+        "env": "e",
+        "alg": alg,
+        "partition": partition,
+        "variant": alg if partition == "single" else f"{alg}[{partition}]",
+        "kappa": 1,
+        "seed": seed,
+        "status": "done",
+        "final_return": final,
+        "n_blocks": n_blocks,
+        "mixer_cost": 0,
+        "auc": final,
+        "steps_to_90": float("nan"),
+        "wall_s": 1.0,
+    }
 
 
 def grid(scores):
@@ -23,9 +35,15 @@ def claims_of(scores):
 
 
 def test_orderings_compare_each_algorithms_best_variant():
-    found = claims_of({("locfacmac", "pairs", 3): [5.0, 6.0, 7.0], ("locfacmac", "halves", 2): [1.0, 1.0, 1.0],
-                       ("facmac", "single", 1): [2.0, 3.0, 4.0],
-                       ("lomaq", "pairs", 3): [1.0, 2.0, 3.0], ("qmix", "single", 1): [2.0, 2.5, 3.5]})  # fmt: skip
+    found = claims_of(
+        {
+            ("locfacmac", "pairs", 3): [5.0, 6.0, 7.0],
+            ("locfacmac", "halves", 2): [1.0, 1.0, 1.0],
+            ("facmac", "single", 1): [2.0, 3.0, 4.0],
+            ("lomaq", "pairs", 3): [1.0, 2.0, 3.0],
+            ("qmix", "single", 1): [2.0, 2.5, 3.5],
+        }
+    )
     loc = found["Loc-FACMAC > FACMAC"]
     assert loc["holds"] is True
     assert loc["evidence"].startswith("locfacmac[pairs] 6 against facmac 3; P(improvement) 1;")
@@ -35,9 +53,17 @@ def test_orderings_compare_each_algorithms_best_variant():
 
 
 def test_more_blocks_takes_the_best_variant_at_each_block_count():
-    found = claims_of({("locfacmac", "pairs", 3): [6.0], ("locfacmac", "other3", 3): [0.5],
-                       ("locfacmac", "halves", 2): [4.0], ("facmac", "single", 1): [2.0],
-                       ("lomaq", "singletons", 6): [1.0], ("lomaq", "halves", 2): [3.0], ("qmix", "single", 1): [2.0]})  # fmt: skip
+    found = claims_of(
+        {
+            ("locfacmac", "pairs", 3): [6.0],
+            ("locfacmac", "other3", 3): [0.5],
+            ("locfacmac", "halves", 2): [4.0],
+            ("facmac", "single", 1): [2.0],
+            ("lomaq", "singletons", 6): [1.0],
+            ("lomaq", "halves", 2): [3.0],
+            ("qmix", "single", 1): [2.0],
+        }
+    )
     loc = found["more blocks is better for Loc-FACMAC"]
     assert loc["holds"] is True
     assert (

@@ -12,7 +12,7 @@ from studies.stats import (
     improvement_percent,
     iqm,
     probability_of_improvement,
-    stratified_bootstrap,  # fmt: skip
+    stratified_bootstrap,
 )
 from studies.study_config import EnvEntry, study_from_mapping
 
@@ -24,8 +24,9 @@ def test_iqm_is_the_mean_of_the_middle_half():
 def test_probability_of_improvement_counts_pairs_and_ties_half():
     assert probability_of_improvement([np.array([2.0, 3.0])], [np.array([1.0, 2.0])]) == pytest.approx(0.875)
     # averaged over tasks, each task weighted equally whatever its number of runs
-    assert probability_of_improvement([np.array([1.0]), np.array([0.0, 0.0])],
-                                      [np.array([0.0]), np.array([1.0])]) == pytest.approx(0.5)  # fmt: skip
+    assert probability_of_improvement(
+        [np.array([1.0]), np.array([0.0, 0.0])], [np.array([0.0]), np.array([1.0])]
+    ) == pytest.approx(0.5)
 
 
 def test_stratified_bootstrap_resamples_within_each_task():
@@ -57,9 +58,15 @@ def test_partitions_found_twice_are_one_labelled_with_both_names():
 
 
 def test_baselines_get_one_cell_per_seed_and_locfacmac_one_per_partition_and_kappa():
-    study = study_from_mapping({"envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
-                                "algorithms": ["locfacmac", "facmac", "iql"], "kappas": [0, 1], "seeds": [0, 1],
-                                "partitions": {"top": 1, "fixed": ["groups", {"mine": [[0], [1, 2, 3]]}]}})  # fmt: skip
+    study = study_from_mapping(
+        {
+            "envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
+            "algorithms": ["locfacmac", "facmac", "iql"],
+            "kappas": [0, 1],
+            "seeds": [0, 1],
+            "partitions": {"top": 1, "fixed": ["groups", {"mine": [[0], [1, 2, 3]]}]},
+        }
+    )
     entry = study.envs[0]
     env = make_env(entry.name, **entry.args)
     cells = env_cells(study, entry, env, [Partition([[0, 1], [2, 3]])], None)
@@ -88,9 +95,15 @@ def test_a_partitions_json_candidate_is_a_fixed_reference_too(tmp_path):
         )
     )
     spec = f"{tmp_path}/partitions.json#1"
-    study = study_from_mapping({"envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
-                                "algorithms": ["lomaq"], "seeds": [0], "discovery": {"enabled": False},
-                                "partitions": {"top": 0, "fixed": [spec, {"named": spec}]}})  # fmt: skip
+    study = study_from_mapping(
+        {
+            "envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
+            "algorithms": ["lomaq"],
+            "seeds": [0],
+            "discovery": {"enabled": False},
+            "partitions": {"top": 0, "fixed": [spec, {"named": spec}]},
+        }
+    )
     entry = study.envs[0]
     cells = env_cells(study, entry, make_env(entry.name, **entry.args), [], None)
     assert len(cells) == 1 and cells[0].blocks == ((0,), (1, 2, 3))

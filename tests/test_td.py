@@ -21,8 +21,12 @@ def test_terminating_episode_by_hand():
 
 def test_truncated_episode_bootstraps_fully_and_padding_is_zero():
     # three slots, the episode has two steps and was cut (not terminated) after step 1
-    y = one(rewards=[[1.0], [2.0], [5.0]], terminated=[0, 0, 0], mask=[1, 1, 0],
-            values=[[0.0], [4.0], [6.0], [8.0]])  # fmt: skip
+    y = one(
+        rewards=[[1.0], [2.0], [5.0]],
+        terminated=[0, 0, 0],
+        mask=[1, 1, 0],
+        values=[[0.0], [4.0], [6.0], [8.0]],
+    )
     y1 = 2.0 + 0.9 * 6.0  # m_2 = 0: pure bootstrap from Q'_2
     y0 = 1.0 + 0.9 * (4.0 + 0.5 * (y1 - 4.0))
     assert y[:, 0].tolist() == pytest.approx([y0, y1, 0.0])

@@ -16,15 +16,50 @@ from locfacmac.checkpoint import load_checkpoint
 from locfacmac.metrics_log import TIMING_COLUMNS
 from studies.cli import main
 
-SMALL = ["--env", "hallway", "--env-arg", "groups=[[0,1],[2,3,4]]", "--env-arg", "chain_length=3",
-         "--env-arg", "episode_limit=12"]  # fmt: skip
-QUICK = ["--set", "batch_size=8", "--set", "log_interval=150", "--set", "checkpoint_interval=100",
-         "--set", "test_episodes=4", "--set", "buffer_episodes=64", "--set", "epsilon_anneal_steps=500"]  # fmt: skip
+SMALL = [
+    "--env",
+    "hallway",
+    "--env-arg",
+    "groups=[[0,1],[2,3,4]]",
+    "--env-arg",
+    "chain_length=3",
+    "--env-arg",
+    "episode_limit=12",
+]
+QUICK = [
+    "--set",
+    "batch_size=8",
+    "--set",
+    "log_interval=150",
+    "--set",
+    "checkpoint_interval=100",
+    "--set",
+    "test_episodes=4",
+    "--set",
+    "buffer_episodes=64",
+    "--set",
+    "epsilon_anneal_steps=500",
+]
 
 
 def train_cli(out, *extra, steps=600, alg="locfacmac"):
-    main(["train", *SMALL, "--alg", alg, "--steps", str(steps), "--num-envs", "8", "--quiet", "--out", str(out),
-          *QUICK, *extra])  # fmt: skip
+    main(
+        [
+            "train",
+            *SMALL,
+            "--alg",
+            alg,
+            "--steps",
+            str(steps),
+            "--num-envs",
+            "8",
+            "--quiet",
+            "--out",
+            str(out),
+            *QUICK,
+            *extra,
+        ]
+    )
 
 
 def metrics_without_timing(path):
@@ -69,8 +104,17 @@ def test_train_writes_config_metrics_checkpoint_and_final(tmp_path, capsys):
     assert {"config.yaml", "metrics.csv", "checkpoint.pt", "final.pt"} <= files
     assert not [f for f in files if f.endswith(".tmp")]
     header = (tmp_path / "run/metrics.csv").read_text().splitlines()[0].split(",")
-    for column in ("t_env", "wall_s", "return_mean", "block_return_0", "block_return_1", "test_return_mean",
-                   "critic_loss", "actor_loss", "env_steps_per_s"):  # fmt: skip
+    for column in (
+        "t_env",
+        "wall_s",
+        "return_mean",
+        "block_return_0",
+        "block_return_1",
+        "test_return_mean",
+        "critic_loss",
+        "actor_loss",
+        "env_steps_per_s",
+    ):
         assert column in header
     rows = list(csv.DictReader(open(tmp_path / "run/metrics.csv")))
     assert int(rows[-1]["t_env"]) >= 600 and len(rows) >= 4
@@ -95,8 +139,23 @@ def test_same_seed_same_metrics_and_another_seed_differs(tmp_path):
 
 def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     train_cli(tmp_path / "whole", steps=2400)
-    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "locfacmac", "--steps", "2400",
-            "--num-envs", "8", "--quiet", "--out", str(tmp_path / "cut"), *QUICK]  # fmt: skip
+    argv = [
+        sys.executable,
+        "-m",
+        "studies.cli",
+        "train",
+        *SMALL,
+        "--alg",
+        "locfacmac",
+        "--steps",
+        "2400",
+        "--num-envs",
+        "8",
+        "--quiet",
+        "--out",
+        str(tmp_path / "cut"),
+        *QUICK,
+    ]
     proc = start_until_checkpoint(argv, tmp_path / "cut", stderr=subprocess.DEVNULL)
     time.sleep(0.2)  # somewhere past the first checkpoint, not at a clean boundary
     proc.send_signal(signal.SIGKILL)
@@ -114,16 +173,46 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 
 
 def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path):
-    argv = [sys.executable, "-m", "studies.cli", "train", *SMALL, "--alg", "qmix", "--steps", "100000",
-            "--num-envs", "8", "--quiet", "--out", str(tmp_path / "run"), *QUICK]  # fmt: skip
+    argv = [
+        sys.executable,
+        "-m",
+        "studies.cli",
+        "train",
+        *SMALL,
+        "--alg",
+        "qmix",
+        "--steps",
+        "100000",
+        "--num-envs",
+        "8",
+        "--quiet",
+        "--out",
+        str(tmp_path / "run"),
+        *QUICK,
+    ]
     proc = start_until_checkpoint(argv, tmp_path / "run", stderr=subprocess.PIPE, text=True)
     proc.send_signal(signal.SIGINT)
     err = proc.stderr.read().strip()
     assert proc.wait() == 130
     assert err.startswith("interrupted: the same command with --resume") and len(err.splitlines()) == 1
     at = load_checkpoint(tmp_path / "run/checkpoint.pt")["progress"]["t_env"]
-    main(["train", *SMALL, "--alg", "qmix", "--steps", str(at + 300), "--num-envs", "8", "--quiet",
-          "--out", str(tmp_path / "run"), *QUICK, "--resume"])  # fmt: skip
+    main(
+        [
+            "train",
+            *SMALL,
+            "--alg",
+            "qmix",
+            "--steps",
+            str(at + 300),
+            "--num-envs",
+            "8",
+            "--quiet",
+            "--out",
+            str(tmp_path / "run"),
+            *QUICK,
+            "--resume",
+        ]
+    )
     assert (tmp_path / "run/final.pt").exists()
 
 
@@ -132,17 +221,48 @@ def test_resume_of_a_finished_run_changes_nothing_and_other_settings_are_refused
     before = (tmp_path / "run/metrics.csv").read_text()
     train_cli(tmp_path / "run", "--resume")
     assert (tmp_path / "run/metrics.csv").read_text() == before
-    err = run_error(capsys, ["train", *SMALL, "--alg", "lomaq", "--steps", "600", "--out", str(tmp_path / "run"),
-                             *QUICK, "--resume"])  # fmt: skip
+    err = run_error(
+        capsys,
+        [
+            "train",
+            *SMALL,
+            "--alg",
+            "lomaq",
+            "--steps",
+            "600",
+            "--out",
+            str(tmp_path / "run"),
+            *QUICK,
+            "--resume",
+        ],
+    )
     assert "alg='locfacmac', not 'lomaq'" in err
     err = run_error(capsys, ["train", *SMALL, "--out", str(tmp_path / "run")])
     assert "already holds a run" in err and "--resume" in err
 
 
 def test_a_diverging_run_stops_with_exit_2_and_keeps_its_last_good_checkpoint(tmp_path, capsys):
-    err = run_error(capsys, ["train", *SMALL, "--alg", "qmix", "--steps", "5000", "--num-envs", "8", "--quiet",
-                             "--out", str(tmp_path / "run"), *QUICK, "--set", "checkpoint_interval=20",
-                             "--set", "critic_lr=1e30"])  # fmt: skip
+    err = run_error(
+        capsys,
+        [
+            "train",
+            *SMALL,
+            "--alg",
+            "qmix",
+            "--steps",
+            "5000",
+            "--num-envs",
+            "8",
+            "--quiet",
+            "--out",
+            str(tmp_path / "run"),
+            *QUICK,
+            "--set",
+            "checkpoint_interval=20",
+            "--set",
+            "critic_lr=1e30",
+        ],
+    )
     assert err.startswith("error: training diverged at t_env") and "last good checkpoint" in err
     saved = load_checkpoint(tmp_path / "run/checkpoint.pt")
     for weights in saved["learner"]["policy"].values():
@@ -163,8 +283,22 @@ def test_tensorboard_events_match_metrics_csv_also_after_a_continued_run(tmp_pat
 
 def test_a_run_killed_just_after_a_checkpoint_keeps_every_event_up_to_it(tmp_path):
     # the worst moment for buffered events: the checkpoint is on disk, nothing after it ran
-    argv = ["train", *SMALL, "--alg", "qmix", "--steps", "900", "--num-envs", "8", "--quiet",
-            "--out", str(tmp_path / "run"), *QUICK, "--set", "checkpoint_interval=450"]  # fmt: skip
+    argv = [
+        "train",
+        *SMALL,
+        "--alg",
+        "qmix",
+        "--steps",
+        "900",
+        "--num-envs",
+        "8",
+        "--quiet",
+        "--out",
+        str(tmp_path / "run"),
+        *QUICK,
+        "--set",
+        "checkpoint_interval=450",
+    ]
     die_after_first_save = (
         "import os, sys, locfacmac.training as T\n"
         "save = T.save_checkpoint\n"
@@ -173,8 +307,9 @@ def test_a_run_killed_just_after_a_checkpoint_keeps_every_event_up_to_it(tmp_pat
         "from studies.cli import main\n"
         "main(sys.argv[1:])\n"
     )
-    killed = subprocess.run([sys.executable, "-c", die_after_first_save, *argv], env=SUBPROCESS_ENV,
-                            capture_output=True)  # fmt: skip
+    killed = subprocess.run(
+        [sys.executable, "-c", die_after_first_save, *argv], env=SUBPROCESS_ENV, capture_output=True
+    )
     assert killed.returncode == 9 and not (tmp_path / "run/final.pt").exists()
     main([*argv, "--resume"])
     assert len(csv_scalars(tmp_path / "run", "return_mean")) >= 6
@@ -223,8 +358,15 @@ def test_a_graph_whose_nodes_are_not_the_agents_is_refused(tmp_path, capsys):
 
 def test_partition_from_a_partitions_json_candidate(tmp_path):
     spec = tmp_path / "partitions.json"
-    spec.write_text(json.dumps({"n_agents": 5, "kappa": 1, "candidates": [
-        {"blocks": [[0, 1, 2, 3, 4]]}, {"blocks": [[0], [1, 2], [3, 4]]}]}))  # fmt: skip
+    spec.write_text(
+        json.dumps(
+            {
+                "n_agents": 5,
+                "kappa": 1,
+                "candidates": [{"blocks": [[0, 1, 2, 3, 4]]}, {"blocks": [[0], [1, 2], [3, 4]]}],
+            }
+        )
+    )
     train_cli(tmp_path / "run", "--partition", f"{spec}#1", "--alg", "lomaq", steps=200)
     task = load_checkpoint(tmp_path / "run/final.pt")["task"]
     assert [list(b) for b in task["blocks"]] == [[0], [1, 2], [3, 4]]
@@ -238,8 +380,18 @@ def test_evaluate_and_render_a_checkpoint(tmp_path, capsys):
     main(["evaluate", "--checkpoint", str(tmp_path / "run/final.pt"), "--episodes", "20"])
     out = capsys.readouterr().out
     assert out.startswith("greedy return over 20 episodes:") and "95% CI" in out
-    main(["envs", "render", "--checkpoint", str(tmp_path / "run/final.pt"), "--out", str(tmp_path / "p.gif"),
-          "--frames", "5"])  # fmt: skip
+    main(
+        [
+            "envs",
+            "render",
+            "--checkpoint",
+            str(tmp_path / "run/final.pt"),
+            "--out",
+            str(tmp_path / "p.gif"),
+            "--frames",
+            "5",
+        ]
+    )
     assert (tmp_path / "p.gif").read_bytes()[:6] == b"GIF89a"
     capsys.readouterr()
     err = run_error(capsys, ["evaluate", "--checkpoint", str(tmp_path / "run/config.yaml")])
@@ -248,8 +400,17 @@ def test_evaluate_and_render_a_checkpoint(tmp_path, capsys):
 
 def test_config_file_then_options_then_set(tmp_path):
     (tmp_path / "c.yaml").write_text("alg: lomaq\nkappa: 0\nbatch_size: 4\nsteps: 100\n")
-    train_cli(tmp_path / "run", "--config", str(tmp_path / "c.yaml"), "--kappa", "1", "--set", "batch_size=6",
-              steps=200, alg="lomaq")  # fmt: skip
+    train_cli(
+        tmp_path / "run",
+        "--config",
+        str(tmp_path / "c.yaml"),
+        "--kappa",
+        "1",
+        "--set",
+        "batch_size=6",
+        steps=200,
+        alg="lomaq",
+    )
     import yaml
 
     config = yaml.safe_load(open(tmp_path / "run/config.yaml"))

@@ -187,8 +187,10 @@ class VecEnv(ABC):
         """Clones of the state of the copies ``rows`` (default all), copies on axis 0:
         everything :meth:`restore` needs to continue them exactly, episode clocks included."""
         if self.copy_state is None:
-            raise InvalidInput(f"{self.name}: this environment does not declare its copy_state, so its "
-                               "copies cannot be saved and restored (needed by --mode rollout)")  # fmt: skip
+            raise InvalidInput(
+                f"{self.name}: this environment does not declare its copy_state, so its "
+                "copies cannot be saved and restored (needed by --mode rollout)"
+            )
         rows = torch.arange(self.num_envs, device=self.device) if rows is None else rows
         snap = {name: getattr(self, name).index_select(0, rows).clone() for name in CLOCKS}
         for name, axis in self.copy_state.items():
@@ -200,8 +202,10 @@ class VecEnv(ABC):
         of an env of the same task, with as many rows as this env has copies)."""
         rows = {int(v.shape[0]) for v in snap.values()}
         if rows != {self.num_envs} or set(snap) != {*CLOCKS, *self.copy_state}:
-            raise InvalidInput(f"{self.name}: a snapshot of {sorted(rows)} copies with fields {sorted(snap)} "
-                               f"does not fit this env of {self.num_envs} copies")  # fmt: skip
+            raise InvalidInput(
+                f"{self.name}: a snapshot of {sorted(rows)} copies with fields {sorted(snap)} "
+                f"does not fit this env of {self.num_envs} copies"
+            )
         for name in CLOCKS:
             setattr(self, name, snap[name].clone())
         for name, axis in self.copy_state.items():

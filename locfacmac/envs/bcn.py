@@ -119,8 +119,17 @@ class BCN(VecEnv):
         self.collision_pairs = touching[touching[:, 0] != touching[:, 1]]  # ordered (i, j), i != j
         self.collision_diff = pair_difference_map(self.collision_pairs, N, (X, Y), (X, Y))
         self.collision_robot = one_hot_rows(self.collision_pairs[:, 0], N)
-        for name in ("low", "high", "obs_weight", "obs_bias", "cover_diff", "pair_landmark",
-                     "pair_robot", "collision_diff", "collision_robot"):  # fmt: skip
+        for name in (
+            "low",
+            "high",
+            "obs_weight",
+            "obs_bias",
+            "cover_diff",
+            "pair_landmark",
+            "pair_robot",
+            "collision_diff",
+            "collision_robot",
+        ):
             setattr(self, name, getattr(self, name).to(dev))
         self.low_x, self.low_y = self.low[:, 0], self.low[:, 1]
         self.high_x, self.high_y = self.high[:, 0], self.high[:, 1]

@@ -71,6 +71,7 @@ def run_policy(env: VecEnv, steps: int, policy: Policy | None = None) -> Rollout
 def render_episode(
     env: VecEnv,
     out: str | Path,
+    *,
     max_frames: int = 60,
     policy: Policy | None = None,
     fps: float = 8.0,

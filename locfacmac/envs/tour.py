@@ -37,8 +37,9 @@ def draw_graph(graph: nx.Graph, path: str | Path, title: str, groups=None) -> Pa
     return Path(path)
 
 
-def tour(out: str | Path, num_envs: int = 1024, steps: int = 600, seed: int = 0,
-         show_progress: bool = True) -> str:  # fmt: skip
+def tour(
+    out: str | Path, *, num_envs: int = 1024, steps: int = 600, seed: int = 0, show_progress: bool = True
+) -> str:
     """Step, render and print the dependency graph of every environment; returns the text report.
 
     Writes ``ENV.gif`` and ``ENV_graph.png`` for each environment and ``tour.md`` into ``out``.
@@ -50,8 +51,9 @@ def tour(out: str | Path, num_envs: int = 1024, steps: int = 600, seed: int = 0,
         stats = run_policy(env, steps)
         graph = env.true_graph()
         groups = env.reward_groups
-        gif = render_episode(make_env(name, num_envs=1, seed=seed), out / f"{name}.gif",
-                             show_progress=show_progress)  # fmt: skip
+        gif = render_episode(
+            make_env(name, num_envs=1, seed=seed), out / f"{name}.gif", show_progress=show_progress
+        )
         png = draw_graph(graph, out / f"{name}_graph.png", f"{name}: true dependency graph", groups)
         lines += [
             f"## {name}: {spec.summary}",
@@ -61,8 +63,8 @@ def tour(out: str | Path, num_envs: int = 1024, steps: int = 600, seed: int = 0,
             f"- random policy over {stats.episodes} episodes ({num_envs} copies): mean return "
             f"{stats.mean_return:.2f}, mean length {stats.mean_length:.1f}, "
             f"{stats.env_steps_per_s:,.0f} env-steps/s",
-            f"- dependency graph: {graph.number_of_edges()} edges" + (
-                f"; reward groups {[list(g) for g in groups]}" if groups else ""),
+            f"- dependency graph: {graph.number_of_edges()} edges"
+            + (f"; reward groups {[list(g) for g in groups]}" if groups else ""),
             "",
             "```",
             describe_graph(graph),
@@ -70,7 +72,7 @@ def tour(out: str | Path, num_envs: int = 1024, steps: int = 600, seed: int = 0,
             "",
             f"![{name}]({gif.name}) ![{name} graph]({png.name})",
             "",
-        ]  # fmt: skip
+        ]
     report = "\n".join(lines)
     write_text(out / "tour.md", report)
     return report

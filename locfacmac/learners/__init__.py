@@ -65,5 +65,15 @@ def load_learner_state(learner: Learner, state: dict[str, Any], weights_only: bo
             optimiser.load_state_dict(state[name])
 
 
-__all__ = ["LEARNERS", "ActorCriticLearner", "Learner", "LearnerKind", "TaskSpec", "ValueLearner",
-           "build_learner", "learner_kind", "learner_state", "load_learner_state"]  # fmt: skip
+__all__ = [
+    "LEARNERS",
+    "ActorCriticLearner",
+    "Learner",
+    "LearnerKind",
+    "TaskSpec",
+    "ValueLearner",
+    "build_learner",
+    "learner_kind",
+    "learner_state",
+    "load_learner_state",
+]

@@ -55,15 +55,21 @@ class ActorCriticLearner:
         )
         critic_in = task.input_dim(config.agent_id) if config.critic_last_action else task.obs_dim
         self.critic = AgentCritics(N, critic_in, A, config.critic_hidden, config.share_params)
-        self.mixer = BlockMixers(task.neighbourhoods, N, task.state_dim, config.mixer,
-                                 config.mixing_embed, config.hypernet_embed)  # fmt: skip
+        self.mixer = BlockMixers(
+            task.neighbourhoods, N, task.state_dim, config.mixer, config.mixing_embed, config.hypernet_embed
+        )
         common = dict(
             kind=config.optimiser, clip=config.grad_norm_clip, target_rate=config.target_update_rate
         )
-        self.actors = TrainedNets({"policy": self.policy}, optimiser_name="actor_optimiser",
-                                  lr=config.actor_lr, **common)  # fmt: skip
-        self.critics = TrainedNets({"critic": self.critic, "mixer": self.mixer}, optimiser_name="critic_optimiser",
-                                   lr=config.critic_lr, **common)  # fmt: skip
+        self.actors = TrainedNets(
+            {"policy": self.policy}, optimiser_name="actor_optimiser", lr=config.actor_lr, **common
+        )
+        self.critics = TrainedNets(
+            {"critic": self.critic, "mixer": self.mixer},
+            optimiser_name="critic_optimiser",
+            lr=config.critic_lr,
+            **common,
+        )
         self.member = membership(task.blocks, task.n_agents)  # [N, K]
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:

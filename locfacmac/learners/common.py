@@ -85,8 +85,11 @@ def agent_inputs(obs: Tensor, actions: Tensor, n_actions: int, agent_id: bool) -
 def step_inputs(obs: Tensor, last_actions: Tensor | None, n_actions: int, agent_id: bool) -> Tensor:
     """The same inputs for one step while acting: ``obs [B, N, D]`` -> ``[B, N, in]``."""
     B, N, _ = obs.shape
-    last = (obs.new_zeros(B, N, n_actions) if last_actions is None
-            else F.one_hot(last_actions, n_actions).to(obs.dtype))  # fmt: skip
+    last = (
+        obs.new_zeros(B, N, n_actions)
+        if last_actions is None
+        else F.one_hot(last_actions, n_actions).to(obs.dtype)
+    )
     parts = [obs, last]
     if agent_id:
         parts.append(torch.eye(N, dtype=obs.dtype).expand(B, N, N))
@@ -142,8 +145,9 @@ def make_optimiser(params: Iterable[nn.Parameter], kind: str, lr: float) -> torc
     return torch.optim.Adam(params, lr=lr)
 
 
-def apply_gradients(loss: Tensor, name: str, optimiser: torch.optim.Optimizer,
-                    params: Sequence[nn.Parameter], clip: float) -> float:  # fmt: skip
+def apply_gradients(
+    loss: Tensor, name: str, optimiser: torch.optim.Optimizer, params: Sequence[nn.Parameter], clip: float
+) -> float:
     """Backpropagate ``loss`` into ``params`` only and step; a non-finite loss is not applied."""
     value = float(loss.detach())
     if not math.isfinite(value):

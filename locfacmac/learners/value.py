@@ -39,13 +39,25 @@ class ValueLearner:
 
     def __init__(self, task: TaskSpec, config: ValueConfig) -> None:
         self.task, self.config = task, config
-        self.policy = RecurrentAgents(task.n_agents, task.input_dim(config.agent_id), task.n_actions,
-                                      config.hidden, config.share_params)  # fmt: skip
-        self.mixer = BlockMixers(task.neighbourhoods, task.n_agents, task.state_dim, config.mixer,
-                                 config.mixing_embed, config.hypernet_embed)  # fmt: skip
-        self.nets = TrainedNets({"policy": self.policy, "mixer": self.mixer}, optimiser_name="optimiser",
-                                kind=config.optimiser, lr=config.critic_lr, clip=config.grad_norm_clip,
-                                target_rate=config.target_update_rate)  # fmt: skip
+        self.policy = RecurrentAgents(
+            task.n_agents, task.input_dim(config.agent_id), task.n_actions, config.hidden, config.share_params
+        )
+        self.mixer = BlockMixers(
+            task.neighbourhoods,
+            task.n_agents,
+            task.state_dim,
+            config.mixer,
+            config.mixing_embed,
+            config.hypernet_embed,
+        )
+        self.nets = TrainedNets(
+            {"policy": self.policy, "mixer": self.mixer},
+            optimiser_name="optimiser",
+            kind=config.optimiser,
+            lr=config.critic_lr,
+            clip=config.grad_norm_clip,
+            target_rate=config.target_update_rate,
+        )
         self.member = membership(task.blocks, task.n_agents)  # [N, K]
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
