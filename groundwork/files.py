@@ -8,6 +8,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from groundwork.errors import InvalidInput
+
 _UMASK = os.umask(0)
 os.umask(_UMASK)
 
@@ -30,6 +32,41 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def writable_dir(path: str | Path, flag: str) -> Path:
+    """``path`` if it is, or can be made, a folder to write in; else one clear error.
+
+    Checked before any work starts, and nothing is created: the nearest folder that
+    exists must be a folder and take a new file (a probe file is made and removed, which
+    also catches immutable folders, where permission bits say nothing to root).
+    """
+    path = Path(path)
+    _check_folder(path, f"{flag} {path}")
+    return path
+
+
+def writable_file(path: str | Path, flag: str) -> Path:
+    """``path`` if a file can be written there (its folder made as needed); else one clear error."""
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidInput(f"{flag} {path}: is a folder, not a file")
+    _check_folder(path.parent, f"{flag} {path}")
+    return path
+
+
+def _check_folder(folder: Path, what: str) -> None:
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InvalidInput(f"{what}: {existing} exists and is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=existing, prefix=".locfac-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise InvalidInput(f"{what}: cannot write in {existing} ({error.strerror})") from None
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,12 @@ def read_yaml_mapping(path: str | Path, flag: str = "--config", what: str = "set
     return data
 
 
+def quoted_words(text: str) -> str:
+    """``[a, b2]`` -> ``["a", "b2"]``: the bare words of a would-be JSON value quoted (a hint)."""
+    words = re.sub(r'(?<![\w"])([A-Za-z_][\w.\-]*)(?![\w"])', r'"\1"', text)
+    return re.sub(r'"(true|false|null)"', r"\1", words)
+
+
 def parse_pairs(pairs: Sequence[str], flag: str, strings: bool = True) -> dict[str, Any]:
     """``KEY=VALUE`` pairs with JSON values; with ``strings``, a VALUE that is not JSON is
     taken as a plain string (``--set partition=groups``)."""
@@ -40,7 +47,11 @@ def parse_pairs(pairs: Sequence[str], flag: str, strings: bool = True) -> dict[s
         try:
             settings[key] = json.loads(text)
         except json.JSONDecodeError as error:
-            if not strings:
-                raise InvalidInput(f"{flag} {key}: value {text!r} is not valid JSON ({error.msg})") from None
+            if not strings or text.lstrip()[:1] in ("[", "{", '"'):
+                # a list or mapping with unquoted words in it is a mistake, not a plain string
+                raise InvalidInput(
+                    f"{flag} {key}: value {text} is not valid JSON ({error.msg}); quote the strings inside "
+                    f"it, e.g. {key}='{quoted_words(text)}'"
+                ) from None
             settings[key] = text
     return settings

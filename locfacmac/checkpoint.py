@@ -22,6 +22,10 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> Path:
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
+    if path.is_dir():
+        inside = [name for name in ("final.pt", "checkpoint.pt") if (path / name).is_file()]
+        hint = f"; give {path / inside[0]}" if inside else "; it holds no final.pt or checkpoint.pt"
+        raise InvalidInput(f"{path}: is a folder, not a checkpoint file{hint}")
     if not path.is_file():
         raise InvalidInput(f"{path}: no such checkpoint file")
     try:

@@ -56,9 +56,10 @@ class TrainConfig:
     steps: int = 200_000  # env steps (summed over parallel copies)
     seed: int = 0
     num_envs: int = 8  # episodes collected side by side per iteration
-    threads: int = (
-        2  # torch CPU threads: 2 is where these small nets stop gaining; results repeat for a fixed count
-    )
+    # torch CPU threads.  1: on these small nets a second thread gains little on an idle
+    # machine and OpenMP's spinning wait collapses when the cores are busy (BENCHMARKS.md,
+    # "Threads under load"); results repeat for a fixed count
+    threads: int = 1
 
     gamma: float = 0.99
     td_lambda: float = 0.2

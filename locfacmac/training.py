@@ -22,7 +22,7 @@ import torch
 import yaml
 
 from groundwork.errors import InvalidInput, TrainingDiverged
-from groundwork.files import write_text
+from groundwork.files import writable_dir, write_text
 from groundwork.progress import progress_bar
 from groundwork.tables import read_rows
 from locfacmac.acting import AgentActor, epsilon_at
@@ -36,6 +36,7 @@ from locfacmac.partition_spec import resolve_graph, resolve_partition
 from locfacmac.train_config import TrainConfig, train_config_from_dict
 from partitioning import Partition
 
+FAILED = "FAILED"  # the note a run that diverged leaves in its folder
 LOSS_COLUMNS = ("critic_loss", "actor_loss", "q_mean")
 
 
@@ -198,7 +199,9 @@ def train(
             if checkpoint_path.is_file()
             else "no checkpoint had been written yet"
         )
-        raise TrainingDiverged(f"training diverged at t_env {state.t_env}: {error}; {where}") from None
+        message = f"training diverged at t_env {state.t_env}: {error}; {where}"
+        write_text(out / FAILED, message + "\n")  # says why this folder holds no result
+        raise TrainingDiverged(message) from None
     finally:
         bar.close()
         if board is not None:
@@ -209,9 +212,13 @@ def train(
 
 def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, Any] | None:
     """Check ``out`` fits the request; the checkpoint to resume from, if any."""
+    writable_dir(out, "--out")
     existing = [n for n in ("metrics.csv", "checkpoint.pt", "final.pt") if (out / n).exists()]
-    if out.exists() and not out.is_dir():
-        raise InvalidInput(f"--out {out} exists and is not a directory")
+    if resume and (out / FAILED).is_file():
+        raise InvalidInput(
+            f"{out} holds a failed run ({(out / FAILED).read_text().strip()}); resuming would fail the same "
+            "way: change the settings and start in another --out"
+        )
     if not resume:
         if existing:
             raise InvalidInput(

@@ -25,7 +25,8 @@ GRAPH_FORMATS = (".graphml", ".gexf", ".json", ".csv", ".npy")
 
 
 def read_graph(path: str | Path, n_agents: int | None = None) -> nx.Graph:
-    """The undirected graph in ``path``; with ``n_agents``, its nodes must be 0..n_agents-1."""
+    """The undirected graph in ``path``; its nodes must be the agents 0..n_agents-1 (or 0..N-1
+    for its N nodes when ``n_agents`` is not given)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in GRAPH_FORMATS:
@@ -54,11 +55,10 @@ def read_graph(path: str | Path, n_agents: int | None = None) -> nx.Graph:
     except Exception as error:  # parsers raise many types; the user needs the file and the reason
         raise PartitionError(f"{path}: cannot read graph ({type(error).__name__}: {error})") from None
     graph = _integer_nodes(nx.Graph(graph), path)
-    if n_agents is not None:
-        try:
-            check_graph_nodes(graph, n_agents)
-        except PartitionError as error:
-            raise PartitionError(f"{path}: {error}") from None
+    try:  # without n_agents, the graph's own node count: agents are 0..N-1 either way
+        check_graph_nodes(graph, n_agents if n_agents is not None else graph.number_of_nodes())
+    except PartitionError as error:
+        raise PartitionError(f"{path}: {error}") from None
     return graph
 
 

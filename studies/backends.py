@@ -1,4 +1,4 @@
-"""Where cells run: ``local`` (a process pool on this machine) or ``ray`` (one Ray task per cell).
+"""Where cells run: ``local`` (a child process per cell on this machine) or ``ray`` (one Ray task per cell).
 
 A backend takes the pending cells and yields ``(cell, result)`` as each finishes; the
 caller watches progress through the cells' own ``metrics.csv`` files.  Both run the
@@ -13,25 +13,25 @@ had (a partial checkpoint), and sends the files back for the driver to write.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
 import secrets
+import subprocess
+import sys
 import tempfile
-import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from groundwork.errors import InvalidInput
 from groundwork.files import write_text
-from studies.cell_run import RESULT, pack_dir, run_cell, unpack_dir
+from studies.cell_run import RESULT, pack_dir, read_result, run_cell, unpack_dir
 from studies.cells import Cell
 
 BACKENDS = ("local", "ray")
 TOKEN = ".study_token"
-POLL_S = 2.0
+POLL_S = 2.0  # how often the progress callback runs
+WORKER_POLL_S = 0.2  # how often finished local workers are looked for
 
 
 def default_workers() -> int:
@@ -42,15 +42,6 @@ def cell_args(study_dir: Path, cell: Cell, episodes: int, eval_seed: int) -> tup
     return str(study_dir / cell.path), cell.config.to_dict(), episodes, eval_seed
 
 
-def exit_with_parent() -> None:
-    """Pool initializer: end this worker when the study process is gone.  A study killed
-    on its own (``kill PID``, the OOM killer) would otherwise leave its workers training,
-    and a re-run would then write the same cells from two processes."""
-    parent = multiprocessing.parent_process()
-    if parent is not None:
-        threading.Thread(target=lambda: (parent.join(), os._exit(1)), daemon=True).start()
-
-
 def run_local(
     study_dir: Path,
     cells: Sequence[Cell],
@@ -58,50 +49,71 @@ def run_local(
     episodes: int,
     eval_seed: int,
     workers: int,
-    on_tick: Any = None,
-    work: Callable[..., dict[str, Any]] = run_cell,
+    on_tick: Callable[[], None] | None = None,
+    work: str = "studies.cell_run:run_cell",
 ) -> Iterator[tuple[Cell, dict[str, Any]]]:
-    """Cells in a pool of ``workers`` fresh (spawned) processes.
+    """Each cell in a fresh Python process of its own (``studies.cell_worker``), at most
+    ``workers`` at once, in the order given.
 
-    A worker that dies outright (killed for memory, a segfault) breaks the whole pool:
-    the cells that had started are recorded as failed (a re-run resumes them from their
-    checkpoints) and the ones that had not are run in a new pool."""
-    # spawn, not fork: the parent has already used torch's thread pools (discovery), and a
-    # forked child can deadlock in them
-    context = multiprocessing.get_context("spawn")
-    queue, breaks = list(cells), {c.path: 0 for c in cells}
-    while queue:
-        with ProcessPoolExecutor(
-            max_workers=workers, mp_context=context, initializer=exit_with_parent
-        ) as pool:
-            pending = {pool.submit(work, *cell_args(study_dir, c, episodes, eval_seed)): c for c in queue}
-            queue = []
-            try:
-                while pending:
-                    done, _ = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        cell = pending.pop(future)
-                        try:
-                            yield cell, future.result()
-                        except BrokenProcessPool:
-                            breaks[cell.path] += 1
-                            if (study_dir / cell.path / "metrics.csv").exists() or breaks[cell.path] > 2:
-                                yield (
-                                    cell,
-                                    record_failure(
-                                        study_dir / cell.path,
-                                        "the worker process died "
-                                        "(killed for memory, or a crash outside Python)",
-                                    ),
-                                )
-                            else:
-                                queue.append(cell)
-                    if on_tick is not None:
-                        on_tick()
-            except BaseException:
-                for future in pending:
-                    future.cancel()
-                raise
+    ``work`` names the function a worker calls with ``(cell_dir, config, episodes,
+    eval_seed)``.  A worker that dies without writing its ``result.json`` (killed for
+    memory, a crash outside Python) fails its cell and the others go on; a re-run
+    resumes it from its checkpoint."""
+    queue = list(cells)
+    running: dict[subprocess.Popen, Cell] = {}
+    ticked = time.monotonic()
+    try:
+        while queue or running:
+            while queue and len(running) < workers:
+                cell = queue.pop(0)
+                running[start_worker(work, cell_args(study_dir, cell, episodes, eval_seed))] = cell
+            ended = [proc for proc in running if proc.poll() is not None]
+            for proc in ended:
+                cell = running.pop(proc)
+                result = read_result(study_dir / cell.path)
+                if result is None or proc.returncode != 0:
+                    result = record_failure(
+                        study_dir / cell.path,
+                        f"the worker process died (exit code {proc.returncode}: killed for memory, or a "
+                        "crash outside Python)",
+                    )
+                yield cell, result
+            if on_tick is not None and (ended or time.monotonic() - ticked >= POLL_S):
+                on_tick()
+                ticked = time.monotonic()
+            if not ended:
+                time.sleep(WORKER_POLL_S)
+    finally:
+        stop_workers(list(running))
+
+
+def start_worker(work: str, args: tuple) -> subprocess.Popen:
+    job = json.dumps({"work": work, "args": list(args), "parent": os.getpid()})
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "studies.cell_worker"],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    proc.stdin.write(job)
+    proc.stdin.close()
+    return proc
+
+
+def stop_workers(procs: Sequence[subprocess.Popen], grace_s: float = 5.0) -> None:
+    """End the workers still running (the study was interrupted) and reap them; each one's
+    cell resumes from its last checkpoint on a re-run."""
+    for proc in procs:
+        if proc.poll() is None:
+            proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        try:
+            proc.wait(timeout=max(deadline - time.monotonic(), 0.01))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
 
 
 def record_failure(cell_dir: Path, error: str) -> dict[str, Any]:

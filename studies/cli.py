@@ -4,12 +4,16 @@ bad input into one line on stderr with exit code 2."""
 from __future__ import annotations
 
 import argparse
+import math
 import os
+import signal
 import sys
+import threading
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from groundwork.errors import InvalidInput
+from groundwork.files import writable_dir, writable_file
 from groundwork.settings import parse_pairs, read_yaml_mapping
 
 
@@ -269,7 +273,12 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
     }
     overrides.update({k: v for k, v in flags.items() if v is not None})
     if args.env_arg:
-        overrides["env_args"] = {**overrides.get("env_args", {}), **parse_env_args(args.env_arg)}
+        given = overrides.get("env_args", {})
+        if not isinstance(given, dict):
+            raise InvalidInput(
+                f"--config {args.config}: env_args must be a mapping of env settings, got {given!r}"
+            )
+        overrides["env_args"] = {**given, **parse_env_args(args.env_arg)}
     overrides.update(parse_pairs(args.set, "--set"))
     if "env" not in overrides:
         raise InvalidInput("locfac train: give --env (or env in --config)")
@@ -317,6 +326,7 @@ def run_discover(args: argparse.Namespace) -> None:
             f"--symmetrise must be one of {', '.join(SYMMETRISE_RULES)}, got {config.symmetrise!r}"
         )
     env = make_env(config.env, **config.env_args)
+    writable_dir(args.out, "--out")
     found = discover(config, show_progress=not args.quiet)
     summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
     r = summary["recovery"]
@@ -327,7 +337,9 @@ def run_discover(args: argparse.Namespace) -> None:
     )
 
 
-def parse_k_range(text: str | None) -> list[int] | None:
+def parse_k_range(text: str | None, n_agents: int) -> list[int] | None:
+    """The block counts spectral clustering tries: 2 to n_agents - 1 (one block and singletons
+    are candidates of their own)."""
     if text is None:
         return None
     try:
@@ -338,8 +350,12 @@ def parse_k_range(text: str | None) -> list[int] | None:
             values = [int(x) for x in text.split(",")]
     except ValueError:
         raise InvalidInput(f"--k-range expects LOW-HIGH or a comma list of integers, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise InvalidInput(f"--k-range needs block counts of at least 1, got {text!r}")
+    if not values or min(values) < 2 or max(values) >= n_agents:
+        raise InvalidInput(
+            f"--k-range {text}: spectral clustering splits {n_agents} agents into 2 to {n_agents - 1} blocks"
+            if n_agents > 2
+            else f"--k-range {text}: {n_agents} agents are too few to split by spectral clustering"
+        )
     return values
 
 
@@ -349,13 +365,21 @@ def run_partition(args: argparse.Namespace) -> None:
     affinity, hops = partition_inputs(args.graph, args.xi, args.from_dir)
     methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
     top = check_positive("--top", args.top)
+    k_range = parse_k_range(args.k_range, affinity.shape[0])
+    writable_dir(args.out, "--out")
+    if not affinity.any():
+        print(
+            "warning: the affinity is zero everywhere, so there is no structure to find: every "
+            "proposer returns one block or singletons",
+            file=sys.stderr,
+        )
     candidates = write_partitions(
         affinity,
         hops,
         args.out,
         kappa=args.kappa,
         methods=methods,
-        k_range=parse_k_range(args.k_range),
+        k_range=k_range,
         max_block_size=args.max_block_size,
         seed=args.seed,
         top=top,
@@ -375,6 +399,8 @@ def run_study_command(args: argparse.Namespace) -> None:
     study = load_study(args.preset, args.config, parse_pairs(args.set, "--set"))
     if args.address and args.backend != "ray":
         raise InvalidInput("--address joins a Ray cluster; it needs --backend ray")
+    if args.copy_report:
+        writable_dir(args.copy_report, "--copy-report")
     summary = run_study(
         study,
         args.out,
@@ -416,6 +442,7 @@ def run_envs(args: argparse.Namespace) -> None:
                 print(f"  reward groups: {[list(g) for g in env.reward_groups]}")
         return
     if args.envs_command == "tour":
+        writable_dir(args.out, "--out")
         print(tour(args.out, seed=args.seed))
         return
     if args.envs_command == "render" and args.checkpoint:
@@ -426,6 +453,8 @@ def run_envs(args: argparse.Namespace) -> None:
     overrides = parse_env_args(args.env_arg)
     if args.envs_command == "graph":
         env = make_env(args.env, **overrides)
+        if args.out:
+            writable_file(args.out, "--out")
         graph = env.true_graph()
         print(f"{args.env}: {env.n_agents} agents, {graph.number_of_edges()} edges")
         print(describe_graph(graph))
@@ -444,27 +473,34 @@ def run_envs(args: argparse.Namespace) -> None:
         )
         return
     if args.envs_command == "render":
-        if not args.out.lower().endswith(".gif"):
-            raise InvalidInput(f"--out must name a .gif file, got {args.out!r}")
+        frames = check_render_args(args)
         env = make_env(args.env, num_envs=1, seed=args.seed, **overrides)
-        path = render_episode(env, args.out, max_frames=check_positive("--frames", args.frames), fps=args.fps)
-        print(f"wrote {path}")
+        print(f"wrote {render_episode(env, args.out, max_frames=frames, fps=args.fps)}")
 
 
 def render_checkpoint(args: argparse.Namespace) -> None:
     from locfacmac.envs.rollout import render_episode
     from locfacmac.evaluation import greedy_policy, load_policy
 
-    if not args.out.lower().endswith(".gif"):
-        raise InvalidInput(f"--out must name a .gif file, got {args.out!r}")
+    frames = check_render_args(args)
     if args.env is not None or args.env_arg:
         raise InvalidInput("--checkpoint renders the env the policy was trained on; drop --env/--env-arg")
     policy = load_policy(args.checkpoint)
     env = policy.make_env(1, args.seed, autoreset_mode="next_step")
-    frames = check_positive("--frames", args.frames)
     print(
         f"wrote {render_episode(env, args.out, max_frames=frames, policy=greedy_policy(policy), fps=args.fps)}"
     )
+
+
+def check_render_args(args: argparse.Namespace) -> int:
+    """``envs render``'s --out, --frames and --fps, checked before any frame is drawn; the frames."""
+    if not args.out.lower().endswith(".gif"):
+        raise InvalidInput(f"--out must name a .gif file, got {args.out!r}")
+    if not (math.isfinite(args.fps) and args.fps > 0):
+        raise InvalidInput(f"--fps must be a positive number, got {args.fps}")
+    frames = check_positive("--frames", args.frames)
+    writable_file(args.out, "--out")
+    return frames
 
 
 def check_positive(flag: str, value: int) -> int:
@@ -480,6 +516,11 @@ INTERRUPT_HINTS = {
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # A process started in the background of a non-interactive shell inherits SIGINT
+    # ignored, and Python then installs no handler of its own: a Ctrl-C or `kill -INT`
+    # would be lost and a run would train on to its end (seen once in a full test run).
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     args = build_parser().parse_args(argv)
     commands = {
         "envs": run_envs,
@@ -504,6 +545,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         # do, and keep the interpreter from reporting the same error at its own flush.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except OSError as error:
+        if error.filename is None:
+            raise
+        # trouble with a file the command reads or writes (a disk that filled up, a folder
+        # made read-only while it ran): the path and the reason, not a traceback
+        fail(f"{error.filename}: {error.strerror}")
     return 0
 
 

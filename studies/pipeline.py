@@ -23,14 +23,14 @@ from pathlib import Path
 import yaml
 
 from groundwork.errors import InvalidInput
-from groundwork.files import write_text
+from groundwork.files import writable_dir, write_text
 from groundwork.progress import progress_bar
 from groundwork.tables import Value, read_rows
 from locfacmac.envs import make_env
 from partitioning import Partition
 from partitioning.partitions_file import FILE, read_partitions
 from studies.backends import BACKENDS, default_workers, require_ray, run_local, run_ray
-from studies.cell_run import is_done
+from studies.cell_run import is_done, read_result
 from studies.cells import Cell, env_cells
 from studies.study_config import EnvEntry, StudyConfig, study_from_mapping
 
@@ -54,8 +54,7 @@ class StudySummary:
 
 def prepare_study_dir(study: StudyConfig, out: Path) -> None:
     """Create ``out`` with ``study.yaml``, or check an existing one holds the same study."""
-    if out.exists() and not out.is_dir():
-        raise InvalidInput(f"--out {out} exists and is not a directory")
+    writable_dir(out, "--out")
     saved = out / "study.yaml"
     text = yaml.safe_dump(study.to_dict(), sort_keys=False)
     if saved.is_file():
@@ -138,6 +137,25 @@ def last_metrics(cell_dir: Path) -> dict[str, Value] | None:
     return rows[-1] if rows else None
 
 
+def rerun_lines(out: Path, pending: list[Cell]) -> list[str]:
+    """What a re-run does with each cell an earlier run had begun: resume it from its
+    checkpoint, start it over, or run again one that failed."""
+    from locfacmac.checkpoint import load_checkpoint
+
+    lines = []
+    for cell in pending:
+        where = out / cell.path
+        earlier = read_result(where)
+        if earlier is not None and earlier.get("status") == "failed":
+            lines.append(f"re-running {cell.path}, which failed: {earlier.get('error', 'no error recorded')}")
+        elif (where / "checkpoint.pt").is_file():
+            t_env = load_checkpoint(where / "checkpoint.pt")["progress"]["t_env"]
+            lines.append(f"resuming {cell.path} from its checkpoint at t_env {t_env:,}")
+        elif where.is_dir() and any(where.iterdir()):
+            lines.append(f"starting {cell.path} over: it was stopped before its first checkpoint")
+    return lines
+
+
 def run_study(
     study: StudyConfig,
     out: str | Path,
@@ -163,6 +181,8 @@ def run_study(
     write_text(out / "cells.csv", cells_table(cells))
     pending = [c for c in cells if not is_done(out / c.path)]
     skipped = len(cells) - len(pending)
+    for line in rerun_lines(out, pending):
+        print(line, flush=True)
     failed = 0
     bar = progress_bar(
         sum(c.config.steps for c in pending), f"study {study.name}", show_progress, unit="step"

@@ -119,6 +119,10 @@ class PartitionSettings:
     def validate(self) -> None:
         if isinstance(self.top, bool) or not isinstance(self.top, int) or self.top < 0:
             raise InvalidInput(f"study partitions: top must be a count >= 0, got {self.top!r}")
+        for key in ("fixed", "methods"):
+            value = getattr(self, key)
+            if not (isinstance(value, tuple) or (key == "methods" and value is None)):
+                raise InvalidInput(f"study partitions: {key} must be a list, got {value!r}")
         _ = self.references  # parses every fixed reference now, not when the cells are planned
         if self.max_block_size is not None:
             positive_int("study partitions", "max_block_size", self.max_block_size)

@@ -302,7 +302,7 @@ def crash_in_qmix(cell_dir, config, episodes, eval_seed):
     return run_cell(cell_dir, config, episodes, eval_seed)
 
 
-def test_a_worker_that_dies_fails_its_cell_and_the_rest_run_in_a_new_pool(tmp_path):
+def test_a_worker_that_dies_fails_its_cell_and_the_others_run(tmp_path, monkeypatch):
     from studies.backends import run_local
     from studies.pipeline import plan_cells
 
@@ -315,9 +315,8 @@ def test_a_worker_that_dies_fails_its_cell_and_the_rest_run_in_a_new_pool(tmp_pa
         }
     )
     cells = plan_cells(study, tmp_path, show_progress=False)
-    outcome = {
-        c.alg: r
-        for c, r in run_local(tmp_path, cells, episodes=4, eval_seed=0, workers=1, work=crash_in_qmix)
-    }
+    monkeypatch.setenv("PYTHONPATH", str(Path(__file__).parents[1]))  # the workers import this module
+    work = "tests.test_study:crash_in_qmix"
+    outcome = {c.alg: r for c, r in run_local(tmp_path, cells, episodes=4, eval_seed=0, workers=1, work=work)}
     assert outcome["qmix"]["status"] == "failed" and "worker process died" in outcome["qmix"]["error"]
-    assert outcome["locfacmac"]["status"] == "done"  # it had not started when the pool broke
+    assert outcome["locfacmac"]["status"] == "done"

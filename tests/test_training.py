@@ -172,7 +172,13 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     assert all(torch.equal(w[k], c[k]) for k in w)
 
 
-def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path):
+def ignore_sigint() -> None:
+    """As a background job of a non-interactive shell starts: SIGINT ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize("started", [None, ignore_sigint], ids=["default", "sigint-ignored-at-start"])
+def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path, started):
     argv = [
         sys.executable,
         "-m",
@@ -190,10 +196,17 @@ def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path):
         str(tmp_path / "run"),
         *QUICK,
     ]
-    proc = start_until_checkpoint(argv, tmp_path / "run", stderr=subprocess.PIPE, text=True)
+    proc = start_until_checkpoint(
+        argv, tmp_path / "run", stderr=subprocess.PIPE, text=True, preexec_fn=started
+    )
     proc.send_signal(signal.SIGINT)
+    try:  # a lost signal would train on for minutes: fail fast instead
+        code = proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail("SIGINT did not stop the run within 60 s")
     err = proc.stderr.read().strip()
-    assert proc.wait() == 130
+    assert code == 130
     assert err.startswith("interrupted: the same command with --resume") and len(err.splitlines()) == 1
     at = load_checkpoint(tmp_path / "run/checkpoint.pt")["progress"]["t_env"]
     main(
