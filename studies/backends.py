@@ -130,15 +130,18 @@ def ray_cell(
     episodes: int,
     eval_seed: int,
     before: bytes,
-) -> tuple[dict[str, Any], bytes | None]:
-    """A Ray task: run the cell where the study directory is, or in a temporary copy."""
+) -> tuple[dict[str, Any], bytes | None, str]:
+    """A Ray task: run the cell where the study directory is, or in a temporary copy.
+    Returns the result, the cell's files when they were made in a copy, and the node."""
+    ray = require_ray()
+    node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
     marker = Path(study_dir) / TOKEN
     if marker.is_file() and marker.read_text() == token:
-        return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None
+        return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
     with tempfile.TemporaryDirectory() as scratch:
         unpack_dir(before, scratch)
         result = run_cell(scratch, config, episodes, eval_seed)
-        return result, pack_dir(scratch)
+        return result, pack_dir(scratch), node
 
 
 def require_ray() -> Any:
@@ -147,6 +150,9 @@ def require_ray() -> Any:
     except ImportError:
         raise InvalidInput("--backend ray needs Ray: pip install 'locfacmac[distributed]'") from None
     return ray
+
+
+RAY_ATTEMPTS = 3  # a cell whose worker or node dies is run again, up to this many runs in all
 
 
 def run_ray(
@@ -159,41 +165,62 @@ def run_ray(
     address: str | None = None,
     on_tick: Any = None,
 ) -> Iterator[tuple[Cell, dict[str, Any]]]:
-    """Cells as Ray tasks (retried up to twice if a worker or node dies) on a local Ray
-    runtime of ``workers`` CPUs, or on the cluster at ``address``."""
+    """Cells as Ray tasks on a local Ray runtime of ``workers`` CPUs, or on the cluster at
+    ``address``.
+
+    A cell whose worker or node dies is run again by the study itself (not by Ray's silent
+    task retries), from the files the driver holds for it, up to :data:`RAY_ATTEMPTS` runs;
+    each time a line says so.  Its ``result.json`` records the node that finished it and
+    the number of runs it took."""
     ray = require_ray()
     token = secrets.token_hex(16)
     marker = study_dir / TOKEN
     marker.write_text(token)
     started_here = not ray.is_initialized()
     if started_here:
-        options: dict[str, Any] = {
-            "include_dashboard": False,
-            "log_to_driver": False,
-            "configure_logging": False,
-        }
+        options: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
         if address:
             ray.init(address=address, **options)
         else:
-            ray.init(num_cpus=workers, **options)
+            ray.init(num_cpus=workers, include_dashboard=False, **options)
     try:
-        task = ray.remote(max_retries=2)(ray_cell)
-        refs = {}
-        for cell in cells:
+        task = ray.remote(max_retries=0)(ray_cell)
+        refs: dict[Any, Cell] = {}
+        attempts: dict[str, int] = {}
+
+        def submit(cell: Cell) -> None:
             path, config, eps, seed = cell_args(study_dir, cell, episodes, eval_seed)
             threads = int(config.get("threads", 1))
-            refs[
-                task.options(num_cpus=threads).remote(
-                    token, str(study_dir), cell.path, config, eps, seed, pack_dir(path)
-                )
-            ] = cell
+            attempts[cell.path] = attempts.get(cell.path, 0) + 1
+            ref = task.options(num_cpus=threads).remote(
+                token, str(study_dir), cell.path, config, eps, seed, pack_dir(path)
+            )
+            refs[ref] = cell
+
+        for cell in cells:
+            submit(cell)
         while refs:
             done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
             for ref in done:
                 cell = refs.pop(ref)
-                result, files = ray.get(ref)
+                try:
+                    result, files, node = ray.get(ref)
+                except ray.exceptions.RayError as error:
+                    if isinstance(error, ray.exceptions.RayTaskError):
+                        raise  # a bug in the cell code itself: run_cell records everything else
+                    lost = f"its worker or node died ({type(error).__name__})"
+                    if attempts[cell.path] < RAY_ATTEMPTS:
+                        print(
+                            f"cell {cell.path}: {lost}; running it again (run {attempts[cell.path] + 1})",
+                            flush=True,
+                        )
+                        submit(cell)
+                        continue
+                    result, files, node = record_failure(study_dir / cell.path, lost), None, "?"
                 if files is not None:
                     unpack_dir(files, study_dir / cell.path)
+                result = {**result, "node": node, "attempts": attempts[cell.path]}
+                write_text(study_dir / cell.path / RESULT, json.dumps(result, indent=1, allow_nan=True))
                 yield cell, result
             if on_tick is not None:
                 on_tick()

@@ -162,7 +162,7 @@ def test_killing_the_study_process_alone_ends_its_workers(tmp_path):
         ],
         start_new_session=True,
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=(tmp_path / "stderr.txt").open("w"),
     )
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(tmp_path.rglob("metrics.csv"))) < 2:
@@ -181,6 +181,32 @@ def test_killing_the_study_process_alone_ends_its_workers(tmp_path):
     if alive:
         os.killpg(process.pid, signal.SIGKILL)
     assert not alive, "workers outlived the study process"
+    # nothing of the study is left to complain, e.g. a resource tracker about leaked semaphores
+    assert (tmp_path / "stderr.txt").read_text() == ""
+
+
+def test_a_rerun_says_what_it_does_with_each_cell_an_earlier_run_began(finished, tmp_path):
+    import json
+    import shutil
+
+    from studies.pipeline import plan_cells, rerun_lines
+
+    out, _ = finished
+    cells = sorted(plan_cells(study_from_mapping(TINY), out, show_progress=False), key=lambda c: c.alg)
+    saved, failed = (tmp_path / c.path for c in cells)  # locfacmac, qmix
+    saved.mkdir(parents=True)
+    shutil.copy(out / cells[0].path / "checkpoint.pt", saved)
+    failed.mkdir(parents=True)
+    (failed / "result.json").write_text(json.dumps({"status": "failed", "error": "TrainingDiverged: boom"}))
+    lines = rerun_lines(tmp_path, cells)
+    assert lines[0].startswith(f"resuming {cells[0].path} from its checkpoint at t_env ")
+    assert lines[1] == f"re-running {cells[1].path}, which failed: TrainingDiverged: boom"
+    (failed / "result.json").unlink()
+    (failed / "metrics.csv").write_text("t_env\n")
+    assert (
+        rerun_lines(tmp_path, cells)[1]
+        == f"starting {cells[1].path} over: it was stopped before its first checkpoint"
+    )
 
 
 def test_a_failing_cell_is_recorded_and_the_others_finish(tmp_path):
@@ -284,7 +310,7 @@ def test_a_ray_task_on_a_node_without_the_study_folder_sends_its_files_back(fini
     cell_dir = next(p.parent for p in out.rglob("result.json") if "qmix" in str(p))
     config = yaml.safe_load((cell_dir / "config.yaml").read_text())
     # a token that does not match: the task cannot see the study folder, so it trains in scratch
-    result, files = ray_cell("not-this-study", str(out), "elsewhere", config, 8, 12_345, b"")
+    result, files, _ = ray_cell("not-this-study", str(out), "elsewhere", config, 8, 12_345, b"")
     assert result["status"] == "done" and files is not None
     unpack_dir(files, tmp_path)
     assert {"config.yaml", "metrics.csv", "final.pt", "result.json"} <= {p.name for p in tmp_path.iterdir()}
