@@ -92,21 +92,22 @@ def raylet_of(temp_dir: Path) -> int | None:
     return None
 
 
-def stop_nodes(*temp_dirs: Path) -> None:
-    """Kill every process of the nodes started here (their command lines name their temp
-    dirs); other Ray runtimes on the machine are left alone, unlike ``ray stop``."""
-    marks = [str(t).encode() for t in temp_dirs]
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit() and int(proc.name) != os.getpid():
-            try:
-                argv = (proc / "cmdline").read_bytes()
-            except OSError:
-                continue
-            if any(m in argv for m in marks):
-                try:
-                    os.kill(int(proc.name), signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+def wait_for_raylet(temp_dir: Path, timeout_s: float = 60) -> None:
+    deadline = time.monotonic() + timeout_s
+    while raylet_of(temp_dir) is None:
+        if time.monotonic() > deadline:
+            raise SystemExit(f"no raylet came up under {temp_dir}")
+        time.sleep(0.5)
+
+
+def stop_node(node: subprocess.Popen) -> None:
+    """Kill a node started here with everything it started (its own session), leaving
+    other Ray runtimes on the machine alone, unlike ``ray stop``."""
+    try:
+        os.killpg(node.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    node.wait()
 
 
 def main() -> int:
@@ -148,13 +149,26 @@ def main() -> int:
     scratch.mkdir()
     address = f"127.0.0.1:{port}"
     common = ["--num-cpus", "1", "--disable-usage-stats"]
-    subprocess.run(
-        [RAY, "start", "--head", "--port", str(port), "--temp-dir", str(head_tmp), "--include-dashboard", "false",
-         *common],
+    head = subprocess.Popen(
+        [
+            RAY,
+            "start",
+            "--head",
+            "--port",
+            str(port),
+            "--temp-dir",
+            str(head_tmp),
+            "--include-dashboard",
+            "false",
+            *common,
+            "--block",
+        ],
         env=env,
-        check=True,
-        capture_output=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
+    wait_for_raylet(head_tmp)
     # The second node: its own temp dir and scratch space, and the study folder covered by an
     # empty tmpfs, so its tasks must train in scratch and send the files back.
     hidden = (
@@ -163,13 +177,12 @@ def main() -> int:
     )
     node2 = subprocess.Popen(
         ["unshare", "--mount", "--propagation", "private", "sh", "-c", hidden],
+        start_new_session=True,
         env={**env, "TMPDIR": str(scratch)},
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    deadline = time.monotonic() + 60
-    while raylet_of(node_tmp) is None and time.monotonic() < deadline:
-        time.sleep(0.5)
+    wait_for_raylet(node_tmp)
     time.sleep(3)  # let it register with the head
     failures = []
     try:
@@ -222,15 +235,18 @@ def main() -> int:
             failures.append("a cell did not finish")
         if len(nodes) < 2:
             failures.append(f"cells finished on {len(nodes)} node(s), not both")
-        victim_path = killed_cell and "{}/".format(killed_cell.split()[0])
-        if len(retried) != 1 or victim_path not in retried[0] or not retried[0].endswith(killed_cell.split()[-1]):
+        victim_path = killed_cell and f"{killed_cell.split()[0]}/"
+        if (
+            len(retried) != 1
+            or victim_path not in retried[0]
+            or not retried[0].endswith(killed_cell.split()[-1])
+        ):
             failures.append(f"expected the killed cell alone to be retried, got {retried}")
         if rows_without_timing(area / "ray/results.csv") != rows_without_timing(area / "local/results.csv"):
             failures.append("results.csv differs from the local run's beyond timing")
     finally:
-        stop_nodes(head_tmp, node_tmp)
-        node2.kill()
-        node2.wait()
+        stop_node(node2)
+        stop_node(head)
         shutil.rmtree(root, ignore_errors=True)
     print("all checks hold" if not failures else "FAILED: " + "; ".join(failures))
     return 1 if failures else 0
