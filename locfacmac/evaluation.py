@@ -2,20 +2,21 @@
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
-from scipy import stats
 
+from groundwork.intervals import mean_interval
 from locfacmac.acting import AgentActor
 from locfacmac.buffer import collect_episodes
 from locfacmac.checkpoint import load_checkpoint
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
+from locfacmac.envs.reference import reference_return
 from locfacmac.learners import TaskSpec, build_learner
 from locfacmac.train_config import TrainConfig, train_config_from_dict
 
@@ -38,12 +39,22 @@ class Evaluation:
     low: float  # 95% confidence interval of the mean (Student t)
     high: float
     returns: tuple[float, ...]
+    reference: float | None = None  # the env's reference policy's mean return
+
+    @property
+    def fraction_of_reference(self) -> float | None:
+        return self.mean / self.reference if self.reference else None
 
     def describe(self) -> str:
-        return (
+        text = (
             f"greedy return over {self.episodes} episodes: {self.mean:.4g} "
             f"(95% CI {self.low:.4g} to {self.high:.4g})"
         )
+        if self.reference:
+            text += (
+                f", {100 * self.fraction_of_reference:.1f}% of the reference policy's {self.reference:.4g}"
+            )
+        return text
 
 
 def load_policy(path: str | Path) -> TrainedPolicy:
@@ -71,17 +82,13 @@ def evaluate(path: str | Path, episodes: int, seed: int = 0) -> Evaluation:
     policy.actor.reset(episodes)
     batch = collect_episodes(env, lambda obs, state, t: policy.actor(obs))
     returns = batch.rewards.sum((1, 2)).double().numpy()
-    return summarise(returns)
+    found = reference_return(policy.config.env, policy.config.env_args)
+    return dataclasses.replace(summarise(returns), reference=found.mean if found is not None else None)
 
 
 def summarise(returns: np.ndarray) -> Evaluation:
-    n = len(returns)
-    mean = float(np.mean(returns))
-    if n > 1:
-        half = float(stats.t.ppf(0.975, n - 1) * np.std(returns, ddof=1) / math.sqrt(n))
-    else:
-        half = float("nan")
-    return Evaluation(n, mean, mean - half, mean + half, tuple(float(r) for r in returns))
+    m = mean_interval(returns)
+    return Evaluation(m.n, m.mean, m.low, m.high, tuple(float(r) for r in returns))
 
 
 def greedy_policy(policy: TrainedPolicy) -> Callable[[torch.Tensor], torch.Tensor]:

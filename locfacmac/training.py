@@ -30,6 +30,7 @@ from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.checkpoint import load_checkpoint, save_checkpoint
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
+from locfacmac.envs.reference import reference_return
 from locfacmac.learners import Learner, TaskSpec, build_learner, learner_state, load_learner_state
 from locfacmac.metrics_log import MetricsLog
 from locfacmac.partition_spec import resolve_graph, resolve_partition
@@ -52,6 +53,7 @@ class Run:
     learner: Learner
     buffer: EpisodeBuffer
     generator: torch.Generator  # exploration, replay sampling and Gumbel noise
+    reference: float | None  # the env's reference policy's mean return (None: it has none)
 
 
 @dataclass
@@ -100,10 +102,12 @@ def build_run(config: TrainConfig) -> Run:
         config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim
     )
     generator = torch.Generator().manual_seed(config.seed)
-    return Run(config, env, test_env, partition, task, learner, buffer, generator)
+    found = reference_return(config.env, config.env_args)
+    reference = found.mean if found is not None and found.mean > 0 else None
+    return Run(config, env, test_env, partition, task, learner, buffer, generator, reference)
 
 
-def metric_columns(n_blocks: int) -> list[str]:
+def metric_columns(n_blocks: int, reference: bool) -> list[str]:
     return [
         "t_env",
         "episodes",
@@ -112,6 +116,7 @@ def metric_columns(n_blocks: int) -> list[str]:
         "return_mean",
         *(f"block_return_{k}" for k in range(n_blocks)),
         "test_return_mean",
+        *(["test_fraction_of_reference"] if reference else []),
         *LOSS_COLUMNS,
         "epsilon",
         "env_steps_per_s",
@@ -138,7 +143,7 @@ def train(
     checkpoint_path, final_path = out / "checkpoint.pt", out / "final.pt"
     saved = prepare_output(config, out, resume)
     run = build_run(config)
-    columns = metric_columns(len(run.partition))
+    columns = metric_columns(len(run.partition), run.reference is not None)
     log = MetricsLog(out / "metrics.csv", columns)
     state = Progress(next_log=config.log_interval, next_checkpoint=config.checkpoint_interval)
     if saved is not None:
@@ -288,6 +293,7 @@ def log_row(run: Run, state: Progress, actor: AgentActor, epsilon: float) -> dic
         "wall_s": round(state.wall_s, 3),
         "return_mean": w["return"] / n,
         "test_return_mean": float(test.mean()),
+        "test_fraction_of_reference": float(test.mean()) / run.reference if run.reference else None,
         "epsilon": epsilon,
         "env_steps_per_s": round((state.t_env - w["t_env"]) / max(elapsed, 1e-9), 1),
     }

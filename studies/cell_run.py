@@ -57,6 +57,8 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
             "final_return_low": final.low,
             "final_return_high": final.high,
             "final_returns": list(final.returns),
+            "reference": final.reference,
+            "final_fraction_of_reference": final.fraction_of_reference,
         }
     except Exception as error:  # noqa: BLE001 - every failure is recorded, the study goes on
         line = str(error).splitlines()[0] if str(error) else type(error).__name__

@@ -104,6 +104,16 @@ def build_parser() -> Parser:
     )
     tour.add_argument("--out", default="tour", help="output folder (default ./tour)")
     tour.add_argument("--seed", type=int, default=0)
+    reference = actions.add_parser(
+        "reference",
+        help="the mean return of an environment's scripted reference policy, with a 95%% interval",
+        description="Run the environment's scripted reference policy (hallway: every group on a step of its "
+        "own, the maximum; multi_cartpole: per-cart LQR; bcn: each robot to its landmark) for --episodes "
+        "episodes side by side and print its mean global return and 95% interval on the first line, "
+        "the random policy's beside it.  Learning results are reported as a fraction of it.",
+    )
+    add_env_options(reference)
+    reference.add_argument("--episodes", type=int, default=512, help="episodes (default 512)")
 
     add_train_parser(commands)
     discover = commands.add_parser(
@@ -451,6 +461,19 @@ def run_envs(args: argparse.Namespace) -> None:
     if args.env is None:
         raise InvalidInput(f"locfac envs {args.envs_command}: give --env")
     overrides = parse_env_args(args.env_arg)
+    if args.envs_command == "reference":
+        from locfacmac.envs.reference import random_return, reference_return
+
+        episodes = check_positive("--episodes", args.episodes)
+        found = reference_return(args.env, overrides, episodes=episodes, seed=args.seed)
+        if found is None:
+            raise InvalidInput(f"{args.env} has no reference policy")
+        random = random_return(args.env, overrides, episodes=episodes, seed=args.seed)
+        print(
+            f"{found.mean:.6g} (95% CI {found.low:.6g} to {found.high:.6g}) over {episodes} episodes: the "
+            f"{args.env} reference policy; the random policy scores {random.describe()}"
+        )
+        return
     if args.envs_command == "graph":
         env = make_env(args.env, **overrides)
         if args.out:

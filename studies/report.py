@@ -136,17 +136,23 @@ def steps_text(value: float) -> str:
 
 def final_table(table: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| variant | blocks | mixer cost | seeds | final return (95% CI) | IQM | AUC | steps to 90% | wall s |",
-        "|---|---:|---:|---:|---|---:|---:|---:|---:|",
+        "| variant | blocks | mixer cost | seeds | final return (95% CI) | of reference | IQM | AUC | steps to 90% "
+        "| wall s to 90% of reference | wall s |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in sorted(table, key=lambda r: -r["final_mean"] if r["seeds"] else math.inf):
         lines.append(
             f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
             f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
-            f"{fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | {steps_text(r['steps_to_90_median'])} | "
+            f"{percent(r['final_fraction_mean'])} | {fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | "
+            f"{steps_text(r['steps_to_90_median'])} | {fmt(r['wall_s_to_90_reference_median'], 4)} | "
             f"{fmt(r['wall_s_mean'], 4)} |"
         )
     return lines
+
+
+def percent(share: float) -> str:
+    return "–" if share is None or not np.isfinite(share) else f"{100 * share:.0f}%"
 
 
 def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]:
@@ -230,8 +236,11 @@ def env_section(
         "### Final greedy return",
         "",
         f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
-        "stratified-bootstrap interval; AUC is the learning curve's mean height; steps to 90% is the median "
-        "first step reaching 90% of the best test return seen on this env.",
+        "stratified-bootstrap interval; 'of reference' is the mean over seeds of the final return as a share of "
+        "the env's scripted reference policy (`locfac envs reference`); AUC is the learning curve's mean "
+        "height; steps to 90% is the median first step reaching 90% of the best test return seen on this "
+        "env; wall s to 90% of reference is the median training time to the first greedy test at 90% of the "
+        "reference, over the seeds that got there.",
         "",
     ]
     lines += final_table(table) + [""]

@@ -48,9 +48,12 @@ RESULT_COLUMNS = (
     "final_return",
     "final_return_low",
     "final_return_high",
+    "final_fraction_of_reference",
     "best_test_return",
     "auc",
     "steps_to_90",
+    "wall_s_to_50_reference",
+    "wall_s_to_90_reference",
     "t_env",
     "wall_s",
     "env_steps_per_s",
@@ -75,8 +78,11 @@ AGGREGATE_COLUMNS = (
     "final_ci_high",
     "final_iqm",
     "final_median",
+    "final_fraction_mean",
     "auc_mean",
     "steps_to_90_median",
+    "wall_s_to_50_reference_median",
+    "wall_s_to_90_reference_median",
     "wall_s_mean",
 )
 
@@ -129,6 +135,11 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
                 "final_return": result.get("final_return", float("nan")) if done else float("nan"),
                 "final_return_low": result.get("final_return_low", float("nan")),
                 "final_return_high": result.get("final_return_high", float("nan")),
+                "final_fraction_of_reference": fraction(result) if done else float("nan"),
+                **{
+                    f"wall_s_to_{pct}_reference": wall_to_reference(out / cell.path, pct / 100)
+                    for pct in (50, 90)
+                },
                 "best_test_return": float(y.max()) if len(y) else float("nan"),
                 "auc": curve_auc(t, y),
                 "t_env": result.get("t_env", int(t[-1]) if len(t) else 0),
@@ -150,6 +161,20 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
                 reached = np.nonzero(y >= bar)[0] if np.isfinite(bar) else []
                 row["steps_to_90"] = int(t[reached[0]]) if len(reached) else float("nan")
     return rows
+
+
+def fraction(result: dict[str, Any]) -> float:
+    reference = result.get("reference")
+    return result["final_return"] / reference if reference else float("nan")
+
+
+def wall_to_reference(cell_dir: Path, share: float) -> float:
+    """The training wall time of the first logged test at ``share`` of the reference or above."""
+    for row in read_rows(cell_dir / "metrics.csv"):
+        reached = row.get("test_fraction_of_reference")
+        if reached is not None and reached >= share:
+            return float(row["wall_s"])
+    return float("nan")
 
 
 def final_scores(rows: list[dict[str, Any]], env: str, variant: str) -> np.ndarray:
@@ -187,6 +212,13 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "final_ci_high": high,
                 "final_iqm": iqm(scores) if len(scores) else float("nan"),
                 "final_median": float(np.median(scores)) if len(scores) else float("nan"),
+                "final_fraction_mean": nanmean([r["final_fraction_of_reference"] for r in mine]),
+                **{
+                    f"wall_s_to_{pct}_reference_median": nanmedian(
+                        [r[f"wall_s_to_{pct}_reference"] for r in mine]
+                    )
+                    for pct in (50, 90)
+                },
                 "auc_mean": float(np.mean([r["auc"] for r in mine])) if mine else float("nan"),
                 "steps_to_90_median": float(np.nanmedian([r["steps_to_90"] for r in mine]))
                 if mine and any(np.isfinite(r["steps_to_90"]) for r in mine)
@@ -195,6 +227,17 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             }
         )
     return table
+
+
+def nanmean(values: list[float]) -> float:
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
+
+
+def nanmedian(values: list[float]) -> float:
+    """The median of the seeds that got there (NaN when none did)."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.median(finite)) if finite else float("nan")
 
 
 def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:

@@ -23,6 +23,7 @@ is every robot's position, velocity and landmark.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import networkx as nx
@@ -360,3 +361,24 @@ def pair_difference_map(pairs: Tensor, n: int, first: tuple[int, int], second: t
 def one_hot_rows(index: Tensor, n: int) -> Tensor:
     """``[len(index), n]`` float matrix with a 1 at ``index[p]`` in row p."""
     return torch.nn.functional.one_hot(index, n).float()
+
+
+def reference_policy(env: BCN, braking: float = 0.1) -> Callable[[Tensor], Tensor]:
+    """Each robot takes the push whose predicted position ``braking`` seconds after the next
+    step is nearest its own landmark (every landmark lies in its robot's region, so all of
+    them can be covered at once).  Over 512 episodes (seed 0) braking 0 and 0.1 score alike
+    (414.5), 0.3 406.7, 0.5 334.8."""
+    cfg = env.config
+    moves = torch.tensor(MOVES)  # [5, 2]
+    push = cfg.accel * DT
+
+    def act(obs: Tensor) -> Tensor:
+        robots = env.physics_state  # [B, N, 4]: x, y, vx, vy
+        pos, vel, mark = robots[..., :2], robots[..., 2:], env.landmarks  # [B, N, 2]
+        v = vel[:, :, None] * (1 - DAMPING) + moves * push  # [B, N, 5, 2]: each push's next velocity
+        speed = v.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        v = v * (cfg.max_speed / speed).clamp(max=1.0)
+        ahead = pos[:, :, None] + v * (DT + braking)
+        return ((ahead - mark[:, :, None]) ** 2).sum(-1).argmin(-1)  # [B, N]
+
+    return act

@@ -18,6 +18,7 @@ flag; the global state is all observations side by side.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import networkx as nx
@@ -261,3 +262,22 @@ class Hallway(VecEnv):
             fontsize=9,
         )
         return figure_to_array(fig)
+
+
+def reference_policy(env: Hallway) -> Callable[[Tensor], Tensor]:
+    """The maximum (ARCHITECTURE.md, "Reference policies"): group g arrives on step L + g, L the
+    longest chain, each member waiting while more steps than its distance are left, so every
+    group arrives alone and scores (where the episode is too short for that, the groups whose
+    step lies beyond its end never arrive)."""
+    N = env.n_agents
+    longest = int(env.chain.max())
+    arrival = torch.empty(N, dtype=torch.long)
+    for g, members in enumerate(env.reward_groups):
+        arrival[list(members)] = longest + g
+
+    def act(obs: Tensor) -> Tensor:
+        position = obs[..., :-1].argmax(-1)  # [B, N]
+        left = arrival[None, :] - env.t[:, None]  # steps left until the group's arrival step
+        return torch.where(position >= left, 1, 0).to(torch.long)  # 1: towards the goal, 0: stay
+
+    return act

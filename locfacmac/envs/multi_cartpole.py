@@ -24,10 +24,12 @@ pole angular velocity, and a 0/1 "pole up" flag; the global state is all of them
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
+import scipy.linalg
 import torch
 from matplotlib.patches import Rectangle
 from torch import Tensor
@@ -227,3 +229,40 @@ class MultiCartPole(VecEnv):
         ax.axis("off")
         ax.set_title(f"multi_cartpole  t={int(self.t[index])}  poles up {sum(alive)}/{N}", fontsize=9)
         return figure_to_array(fig)
+
+
+def cartpole_gain(spring_k: float) -> np.ndarray:
+    """The LQR gain ``K [4]`` (force = -K s) of one cart-pole held by two springs of stiffness
+    ``spring_k``, linearised about upright, in the env's discrete time (Euler, dt 0.02)."""
+    m, M, l, g = POLE_MASS, CART_MASS, HALF_LENGTH, GRAVITY
+    total = m + M
+    # Gymnasium's cart-pole equations linearised at theta = 0: theta_acc = a * theta + b * F,
+    # x_acc = (F - m l theta_acc) / total, with F the push plus the spring force -2k x.
+    denom = l * (4.0 / 3.0 - m / total)
+    a, b = g / denom, -1.0 / (total * denom)
+    c = 1.0 / total
+    A = np.zeros((4, 4))
+    A[0, 1] = A[2, 3] = 1.0
+    A[1, 2] = -m * l * a * c  # x_acc from theta
+    A[3, 2] = a
+    B = np.array([[0.0], [c - m * l * b * c], [0.0], [b]])
+    spring = -2 * spring_k  # the two springs at rest length, as a force per unit displacement
+    A[1, 0] += spring * (c - m * l * b * c)
+    A[3, 0] += spring * b
+    dt = DT
+    Ad, Bd = np.eye(4) + dt * A, dt * B
+    Q, R = np.diag([1.0, 1.0, 10.0, 1.0]), np.array([[0.01]])
+    P = scipy.linalg.solve_discrete_are(Ad, Bd, Q, R)
+    return (np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)).ravel()
+
+
+def reference_policy(env: MultiCartPole) -> Callable[[Tensor], Tensor]:
+    """Each cart pushes with the sign of the LQR force of its own observation, the springs of
+    its neighbours being its disturbance (it balances every pole for all 300 steps)."""
+    gain = torch.tensor(cartpole_gain(env.config.spring_k), dtype=torch.float32)
+
+    def act(obs: Tensor) -> Tensor:
+        force = -(obs[..., :4] @ gain)  # [B, N]: displacement, x_dot, theta, theta_dot
+        return (force > 0).long()  # 1 pushes right
+
+    return act

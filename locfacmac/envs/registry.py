@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import torch
+from torch import Tensor
 
 from groundwork.configs import config_from_overrides, lookup, positive_int
 from groundwork.errors import InvalidInput
@@ -21,7 +22,8 @@ from locfacmac.envs.multi_cartpole import MultiCartPole, MultiCartPoleConfig
 class EnvSpec:
     """A registered environment.  ``train_defaults`` and ``discover_defaults`` are settings
     of ``locfac train`` and ``locfac discover`` that suit this env (the paper's per-env
-    column, and what discovery measured), applied beneath whatever the user sets."""
+    column, and what discovery measured), applied beneath whatever the user sets;
+    ``reference`` builds its scripted reference policy (``locfacmac.envs.reference``)."""
 
     name: str
     config_class: type
@@ -29,17 +31,18 @@ class EnvSpec:
     summary: str
     train_defaults: Mapping[str, Any] = field(default_factory=dict)
     discover_defaults: Mapping[str, Any] = field(default_factory=dict)
+    reference: Callable[[VecEnv], Callable[[Tensor], Tensor]] | None = None
 
 
 ENVS: dict[str, EnvSpec] = {
     spec.name: spec
     for spec in (
         EnvSpec("hallway", HallwayConfig, Hallway, "group hallway: groups must reach the goal together",
-                hallway.TRAIN_DEFAULTS, hallway.DISCOVER_DEFAULTS),
+                hallway.TRAIN_DEFAULTS, hallway.DISCOVER_DEFAULTS, hallway.reference_policy),
         EnvSpec("multi_cartpole", MultiCartPoleConfig, MultiCartPole, "cart-poles on one track joined by springs",
-                multi_cartpole.TRAIN_DEFAULTS, multi_cartpole.DISCOVER_DEFAULTS),
+                multi_cartpole.TRAIN_DEFAULTS, multi_cartpole.DISCOVER_DEFAULTS, multi_cartpole.reference_policy),
         EnvSpec("bcn", BCNConfig, BCN, "bounded cooperative navigation: robots in overlapping regions cover landmarks",
-                bcn.TRAIN_DEFAULTS),
+                bcn.TRAIN_DEFAULTS, {}, bcn.reference_policy),
     )
 }  # fmt: skip
 

@@ -11,6 +11,7 @@ import networkx as nx
 
 from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import colour, new_figure
+from locfacmac.envs.reference import reference_return
 from locfacmac.envs.registry import ENVS, make_env
 from locfacmac.envs.rollout import render_episode, run_policy
 
@@ -63,6 +64,7 @@ def tour(
             f"- random policy over {stats.episodes} episodes ({num_envs} copies): mean return "
             f"{stats.mean_return:.2f}, mean length {stats.mean_length:.1f}, "
             f"{stats.env_steps_per_s:,.0f} env-steps/s",
+            f"- reference policy (`locfac envs reference`): mean return {reference_return(name).describe()}",
             f"- dependency graph: {graph.number_of_edges()} edges"
             + (f"; reward groups {[list(g) for g in groups]}" if groups else ""),
             "",
