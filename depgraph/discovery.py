@@ -32,7 +32,7 @@ from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.envs import env_spec, make_env
 from locfacmac.learners import learner_kind
 from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
-from locfacmac.train_config import TrainConfig, resolve_train_config
+from locfacmac.train_config import TrainConfig, check_device, resolve_train_config
 from locfacmac.training import Run, build_run
 
 MODES = ("batched", "sequential", "rollout")
@@ -81,6 +81,7 @@ class DiscoverConfig:
     reward_reserve: float = 0.0
     normalise: str = "none"  # "row": each row of xi divided by its largest entry (see NORMALISE)
     threads: int = 1
+    device: str = "cpu"  # "cuda" where torch sees a GPU: envs, buffer, learners and critics live there
     # rollout mode (``steps``, the learners and the critics do not apply): sampled states,
     # worlds per value of an agent's first action, and steps rolled forward from each state
     rollout_states: int = 256
@@ -129,6 +130,7 @@ class DiscoverConfig:
         if self.mode not in MODES:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         positive_int("discover", "epsilon_anneal_steps", self.epsilon_anneal_steps)
+        check_device(self.device, "discover")
 
 
 def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
@@ -166,6 +168,7 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
             "threads": config.threads,
             "test_episodes": 1,
             "gamma": config.gamma,
+            "device": config.device,
         }
     )
     run = build_run(train_config)
@@ -178,6 +181,7 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
             env.obs_dim,
             env.state_dim,
             reserve=int(config.reward_reserve * config.buffer_episodes),
+            device=config.device,
         )
         run = dataclasses.replace(run, buffer=buffer)
     return run
@@ -226,7 +230,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
     run = learner_run(config, seed)
     c = run.config
     in_dim = run.task.input_dim(False) if config.pair_last_action else run.env.obs_dim
-    critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden)
+    critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden).to(config.device)
     target = copy.deepcopy(critics).requires_grad_(False)
     params = list(critics.parameters())
     optimiser = make_optimiser(params, "adam", config.pair_lr)
@@ -247,7 +251,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
         actor.reset(c.num_envs)
         if epsilon >= 1:  # uniform play: the learners' choice would be discarded, so skip their net
             episodes = collect_episodes(
-                run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator)[1]
+                run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator, obs.device)[1]
             )
         else:
             episodes = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
@@ -284,13 +288,13 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
 @torch.no_grad()
 def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bool = True) -> Tensor:
     """``[P]``: each pair's xi_ij, the mean of its influence over the steps of ``batches`` replay batches."""
-    total, count = torch.zeros(critics.pairs.shape[0], dtype=torch.float64), 0
+    total, count = torch.zeros(critics.pairs.shape[0], dtype=torch.float64, device="cpu"), 0
     for _ in range(batches):
         batch = run.buffer.sample(run.config.batch_size, run.generator)
         steps = Steps.of(batch.mask)
         inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
         rows = Steps.rows(pair_inputs(batch, inputs, last_action), steps.taken)
-        total += influence(critics(rows)).double().sum(1)
+        total += influence(critics(rows)).double().sum(1).cpu()
         count += rows.shape[0]
     return total / max(count, 1)
 
@@ -337,6 +341,7 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 repeats=config.rollout_repeats,
                 horizon=config.rollout_horizon,
                 gamma=config.gamma,
+                device=config.device,
                 advance=advance,
             )
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)

@@ -37,7 +37,8 @@ from locfacmac.networks import GroupedLinear
 
 def ordered_pairs(n_agents: int) -> Tensor:
     """``[P, 2]`` all (i, j) with i != j, row-major (P = N(N-1))."""
-    i, j = torch.meshgrid(torch.arange(n_agents), torch.arange(n_agents), indexing="ij")
+    agents = torch.arange(n_agents, device="cpu")
+    i, j = torch.meshgrid(agents, agents, indexing="ij")
     keep = i != j
     return torch.stack([i[keep], j[keep]], 1)
 

@@ -38,9 +38,11 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
     (a copy whose episode has just ended is taken one step later, in its next episode)."""
     env.reset()
     B = env.num_envs
-    due = torch.randint(0, env.episode_limit, (B,), generator=generator)
+    due = torch.randint(0, env.episode_limit, (B,), generator=generator, device=generator.device).to(
+        env.device
+    )
     states = env.snapshot()
-    taken = torch.zeros(B, dtype=torch.bool)
+    taken = torch.zeros(B, dtype=torch.bool, device=env.device)
     step = 0
     while not bool(taken.all()):
         rows = ((due <= step) & ~taken & ~env.ended).nonzero().squeeze(1)
@@ -48,7 +50,11 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
             for name, value in env.snapshot(rows).items():
                 states[name][rows] = value
             taken[rows] = True
-        env.step(torch.randint(0, env.n_actions, (B, env.n_agents), generator=generator))
+        env.step(
+            torch.randint(
+                0, env.n_actions, (B, env.n_agents), generator=generator, device=generator.device
+            ).to(env.device)
+        )
         step += 1
     return states
 
@@ -68,31 +74,37 @@ def rollout_xi(
     horizon: int,
     gamma: float,
     advance: Callable[[int], None] | None = None,
+    device: str = "cpu",
 ) -> np.ndarray:
     """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * n_actions`` worlds
     per state and intervened agent, ``horizon`` steps discounted by ``gamma``.
     ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
     generator = torch.Generator().manual_seed(seed)
-    source = make_env(env_name, num_envs=states, seed=seed, **env_args)
+    source = make_env(env_name, num_envs=states, seed=seed, device=device, **env_args)
     start = sample_states(source, generator)
     N, A = source.n_agents, source.n_actions
     worlds = repeats * A
     per_state = worlds * A
     chunk = max(1, MAX_COPIES // per_state)
     envs: dict[int, VecEnv] = {}
-    total = torch.zeros(N, N, dtype=torch.float64)
+    total = torch.zeros(N, N, dtype=torch.float64, device="cpu")
     for j in range(N):
         for lo in range(0, states, chunk):
-            rows = torch.arange(lo, min(lo + chunk, states))
+            rows = torch.arange(lo, min(lo + chunk, states), device=source.device)
             S = len(rows)
             if S not in envs:
                 envs[S] = make_env(
-                    env_name, num_envs=S * per_state, seed=seed, autoreset_mode="disabled", **env_args
+                    env_name,
+                    num_envs=S * per_state,
+                    seed=seed,
+                    device=device,
+                    autoreset_mode="disabled",
+                    **env_args,
                 )
             env = envs[S]
             env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
             first, returns = intervened_returns(env, j, S, worlds, horizon, gamma, generator, advance)
-            total[:, j] += influence_of(first, returns, A, repeats).sum(0).double()
+            total[:, j] += influence_of(first, returns, A, repeats).sum(0).double().cpu()
     xi = (total / states).numpy()
     np.fill_diagonal(xi, 0.0)
     return xi
@@ -114,14 +126,24 @@ def intervened_returns(
     times over the worlds of a state) and the discounted local returns ``[S, W, A, N]``.
     """
     N, A = env.n_agents, env.n_actions
-    first = torch.argsort(torch.rand(S, N, worlds, generator=generator), -1).remainder_(A).transpose(1, 2)
-    returns = torch.zeros(S, worlds, A, N)
+    dev = env.device
+    first = (
+        torch.argsort(torch.rand(S, N, worlds, generator=generator, device=generator.device), -1)
+        .remainder_(A)
+        .transpose(1, 2)
+        .to(dev)
+    )
+    returns = torch.zeros(S, worlds, A, N, device=dev)
     for t in range(horizon):
         if t == 0:
             actions = first[:, :, None, :].repeat(1, 1, A, 1)
-            actions[..., j] = torch.arange(A)
+            actions[..., j] = torch.arange(A, device=dev)
         else:  # the same draw for every a_j: the copies of one world differ only in a_j
-            actions = torch.randint(0, A, (S, worlds, 1, N), generator=generator).expand(S, worlds, A, N)
+            actions = (
+                torch.randint(0, A, (S, worlds, 1, N), generator=generator, device=generator.device)
+                .to(dev)
+                .expand(S, worlds, A, N)
+            )
         _, _, rewards, terminated, truncated, _ = env.step(actions.reshape(-1, N).contiguous())
         returns += gamma**t * rewards.view(S, worlds, A, N)
         if advance is not None:

@@ -21,13 +21,15 @@ def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> fl
 
 
 def exploration_draws(
-    shape: torch.Size, n_actions: int, generator: torch.Generator | None
+    shape: torch.Size, n_actions: int, generator: torch.Generator | None, device: torch.device | str = "cpu"
 ) -> tuple[Tensor, Tensor]:
     """The two draws of epsilon-greedy play, in the actor's order: the uniforms that decide
     who explores (``u < epsilon``) and the random actions they take.  At epsilon 1 every
     action is the random one, so uniform play can skip the net and stay draw-for-draw equal."""
-    u = torch.rand(shape, generator=generator)
-    return u, torch.randint(0, n_actions, shape, generator=generator)
+    cpu = generator.device if generator is not None else "cpu"
+    u = torch.rand(shape, generator=generator, device=cpu)
+    random = torch.randint(0, n_actions, shape, generator=generator, device=cpu)
+    return u.to(device), random.to(device)  # drawn on the CPU: one stream, whatever the device
 
 
 class AgentActor:
@@ -51,7 +53,7 @@ class AgentActor:
         out, self.hidden = self.net(inputs, self.hidden)
         actions = out.argmax(-1)  # [B, N]
         if epsilon > 0:
-            u, random = exploration_draws(actions.shape, self.n_actions, generator)
+            u, random = exploration_draws(actions.shape, self.n_actions, generator, actions.device)
             actions = torch.where(u < epsilon, random, actions)
         self.last = actions
         return actions

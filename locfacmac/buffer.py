@@ -61,16 +61,16 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
     """
     if env.autoreset_mode != "disabled":
         raise ValueError("collect_episodes needs an env built with autoreset_mode='disabled'")
-    B, T, N = env.num_envs, env.episode_limit, env.n_agents
-    obs_buf = torch.zeros(B, T + 1, N, env.obs_dim)
-    state_buf = torch.zeros(B, T + 1, env.state_dim)
-    actions = torch.zeros(B, T, N, dtype=torch.long)
-    rewards = torch.zeros(B, T, N)
-    terminated = torch.zeros(B, T)
-    mask = torch.zeros(B, T)
+    B, T, N, dev = env.num_envs, env.episode_limit, env.n_agents, env.device
+    obs_buf = torch.zeros(B, T + 1, N, env.obs_dim, device=dev)
+    state_buf = torch.zeros(B, T + 1, env.state_dim, device=dev)
+    actions = torch.zeros(B, T, N, dtype=torch.long, device=dev)
+    rewards = torch.zeros(B, T, N, device=dev)
+    terminated = torch.zeros(B, T, device=dev)
+    mask = torch.zeros(B, T, device=dev)
     obs, state = env.reset(seed)
     obs_buf[:, 0], state_buf[:, 0] = obs, state
-    running = torch.ones(B, dtype=torch.bool)
+    running = torch.ones(B, dtype=torch.bool, device=dev)
     for t in range(T):
         chosen = act(obs, state, t)
         obs, state, r, term, trunc, _ = env.step(chosen)
@@ -102,22 +102,26 @@ class EpisodeBuffer:
         state_dim: int,
         *,
         reserve: int = 0,
+        device: str | torch.device = "cpu",
     ) -> None:
         C, T, N = capacity, episode_limit, n_agents
+        dev = self.device = torch.device(device)
         self.capacity = capacity
         self.reserve = reserve
-        self.age = torch.zeros(C, dtype=torch.long)  # insertion order of each slot's episode (reserve only)
-        self.rewarding = torch.zeros(C, dtype=torch.bool)
+        self.age = torch.zeros(
+            C, dtype=torch.long, device=dev
+        )  # insertion order of each slot's episode (reserve only)
+        self.rewarding = torch.zeros(C, dtype=torch.bool, device=dev)
         self.inserted = 0
         # empty, not zeros: every insert writes whole padded episodes and only written
         # slots are ever read, so memory is touched only as the buffer fills
         self.storage = EpisodeBatch(
-            obs=torch.empty(C, T + 1, N, obs_dim),
-            state=torch.empty(C, T + 1, state_dim),
-            actions=torch.empty(C, T, N, dtype=torch.long),
-            rewards=torch.empty(C, T, N),
-            terminated=torch.empty(C, T),
-            mask=torch.empty(C, T),
+            obs=torch.empty(C, T + 1, N, obs_dim, device=dev),
+            state=torch.empty(C, T + 1, state_dim, device=dev),
+            actions=torch.empty(C, T, N, dtype=torch.long, device=dev),
+            rewards=torch.empty(C, T, N, device=dev),
+            terminated=torch.empty(C, T, device=dev),
+            mask=torch.empty(C, T, device=dev),
         )
         self.cursor = 0  # next slot to write
         self.count = 0  # episodes held
@@ -127,11 +131,12 @@ class EpisodeBuffer:
 
     def insert(self, episodes: EpisodeBatch) -> None:
         k = episodes.size
-        slots = (self.cursor + torch.arange(k)) % self.capacity if not self.reserve else self._replaced(k)
+        arange = torch.arange(k, device=self.device)
+        slots = (self.cursor + arange) % self.capacity if not self.reserve else self._replaced(k)
         for f in fields(EpisodeBatch):
             getattr(self.storage, f.name)[slots] = getattr(episodes, f.name)
         if self.reserve:
-            self.age[slots] = self.inserted + torch.arange(k)
+            self.age[slots] = self.inserted + arange
             self.rewarding[slots] = episodes.rewards.flatten(1).ne(0).any(1)
         self.inserted += k
         self.cursor = int((self.cursor + k) % self.capacity)
@@ -140,8 +145,8 @@ class EpisodeBuffer:
     def _replaced(self, k: int) -> Tensor:
         """The slots ``k`` new episodes go to: free ones first, then the oldest unprotected."""
         if self.count + k <= self.capacity:
-            return torch.arange(self.count, self.count + k)
-        held = torch.arange(self.capacity) < self.count
+            return torch.arange(self.count, self.count + k, device=self.device)
+        held = torch.arange(self.capacity, device=self.device) < self.count
         protected = self.rewarding & held
         extra = int(protected.sum()) - self.reserve
         if extra > 0:  # too many rewarding episodes: the oldest of them lose their place
@@ -156,7 +161,9 @@ class EpisodeBuffer:
         if self.count == 0:
             raise ValueError("cannot sample from an empty buffer")
         take = min(batch_size, self.count)
-        slots = torch.randperm(self.count, generator=generator)[:take]
+        slots = torch.randperm(self.count, generator=generator, device=generator.device)[:take].to(
+            self.device
+        )
         T = max(int(self.storage.mask.index_select(0, slots).sum(1).max()), 1)
         return self._slice(slots, T)
 
@@ -187,27 +194,27 @@ class EpisodeBuffer:
 
     def load_state_dict(self, saved: dict) -> None:
         n, s = saved["count"], self.storage
-        lengths = saved["lengths"]
+        lengths = saved["lengths"].to(self.device)
         observed, acted = self._rows(lengths)
         for f in fields(EpisodeBatch):
             getattr(s, f.name)[:n] = 0
         for name, value in saved["data"].items():
             rows = observed if name in ("obs", "state") else acted
             target = getattr(s, name)[:n]
-            target.view(-1, *target.shape[2:]).index_copy_(0, rows, value)
-        s.mask[:n] = (torch.arange(s.mask.shape[1])[None, :] < lengths[:, None]).float()
+            target.view(-1, *target.shape[2:]).index_copy_(0, rows, value.to(self.device))
+        s.mask[:n] = (torch.arange(s.mask.shape[1], device=self.device)[None, :] < lengths[:, None]).float()
         self.cursor, self.count = saved["cursor"], n
         if "age" in saved:
             self.age, self.rewarding, self.inserted = (
-                saved["age"].clone(),
-                saved["rewarding"].clone(),
+                saved["age"].to(self.device, copy=True),
+                saved["rewarding"].to(self.device, copy=True),
                 saved["inserted"],
             )
 
     def _rows(self, lengths: Tensor) -> tuple[Tensor, Tensor]:
         """Flat rows of the held slots' observations (t <= length) and steps (t < length)."""
         T = self.storage.mask.shape[1]
-        t = torch.arange(T + 1)[None, :]
+        t = torch.arange(T + 1, device=lengths.device)[None, :]
         observed = (t <= lengths[:, None]).flatten().nonzero().squeeze(1)
         acted = (t[:, :T] < lengths[:, None]).flatten().nonzero().squeeze(1)
         return observed, acted

@@ -29,7 +29,7 @@ class TrainedPolicy:
 
     def make_env(self, num_envs: int, seed: int, autoreset_mode: str = "disabled") -> VecEnv:
         c = self.config
-        return make_env(c.env, num_envs, seed, autoreset_mode=autoreset_mode, **c.env_args)
+        return make_env(c.env, num_envs, seed, device=c.device, autoreset_mode=autoreset_mode, **c.env_args)
 
 
 @dataclass(frozen=True)
@@ -57,10 +57,12 @@ class Evaluation:
         return text
 
 
-def load_policy(path: str | Path) -> TrainedPolicy:
-    """The greedy policy stored in a training checkpoint."""
+def load_policy(path: str | Path, device: str = "cpu") -> TrainedPolicy:
+    """The greedy policy stored in a training checkpoint, on ``device`` (whatever device it
+    was trained on)."""
     saved = load_checkpoint(path)
-    config = train_config_from_dict(saved["config"], str(path))
+    config = dataclasses.replace(train_config_from_dict(saved["config"], str(path)), device=device)
+    config.validate()
     t = saved["task"]
     task = TaskSpec(
         t["n_agents"],
@@ -75,13 +77,13 @@ def load_policy(path: str | Path) -> TrainedPolicy:
     return TrainedPolicy(config, task, AgentActor(learner.policy, task.n_actions, config.agent_id))
 
 
-def evaluate(path: str | Path, episodes: int, seed: int = 0) -> Evaluation:
-    """Mean global return of ``episodes`` greedy episodes, run side by side."""
-    policy = load_policy(path)
+def evaluate(path: str | Path, episodes: int, seed: int = 0, device: str = "cpu") -> Evaluation:
+    """Mean global return of ``episodes`` greedy episodes, run side by side on ``device``."""
+    policy = load_policy(path, device)
     env = policy.make_env(episodes, seed)
     policy.actor.reset(episodes)
     batch = collect_episodes(env, lambda obs, state, t: policy.actor(obs))
-    returns = batch.rewards.sum((1, 2)).double().numpy()
+    returns = batch.rewards.sum((1, 2)).double().cpu().numpy()
     found = reference_return(policy.config.env, policy.config.env_args)
     return dataclasses.replace(summarise(returns), reference=found.mean if found is not None else None)
 

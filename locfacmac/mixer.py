@@ -25,9 +25,9 @@ MIXER_KINDS = ("qmix", "sum")
 def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> Tensor:
     """``index [K, M]`` into ``[Q_0..Q_{N-1}, 0]``; padding points at the trailing zero."""
     width = max(len(members) for members in neighbourhoods)
-    index = torch.full((len(neighbourhoods), width), n_agents, dtype=torch.long)
+    index = torch.full((len(neighbourhoods), width), n_agents, dtype=torch.long, device="cpu")
     for k, members in enumerate(neighbourhoods):
-        index[k, : len(members)] = torch.tensor(list(members), dtype=torch.long)
+        index[k, : len(members)] = torch.tensor(list(members), dtype=torch.long, device="cpu")
     return index
 
 

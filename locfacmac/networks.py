@@ -23,8 +23,11 @@ class GroupedLinear(nn.Module):
     def __init__(self, groups: int, in_features: int, out_features: int) -> None:
         super().__init__()
         bound = 1 / math.sqrt(in_features)
-        self.weight = nn.Parameter(torch.empty(groups, in_features, out_features).uniform_(-bound, bound))
-        self.bias = nn.Parameter(torch.empty(groups, out_features).uniform_(-bound, bound))
+        # initialised on the CPU whatever torch's default device: a seed gives the same weights
+        # on any device, and the learner moves the module to its own afterwards
+        cpu = torch.device("cpu")
+        self.weight = nn.Parameter(torch.empty(groups, in_features, out_features, device=cpu).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(groups, out_features, device=cpu).uniform_(-bound, bound))
 
     def forward(self, x: Tensor) -> Tensor:
         return torch.einsum("...gi,gio->...go", x, self.weight) + self.bias
@@ -105,13 +108,18 @@ class RecurrentAgents(nn.Module):
         steps at once, agent-major, as batched matrix products.
         """
         B, T, N, _ = inputs.shape
-        lengths = torch.full((B,), T) if lengths is None else lengths.long().clamp(0, T)
+        dev = inputs.device
+        lengths = torch.full((B,), T, device=dev) if lengths is None else lengths.long().clamp(0, T)
         order = torch.argsort(lengths, descending=True, stable=True)
-        running = (lengths.index_select(0, order)[None, :] > torch.arange(T)[:, None]).sum(1)  # [T]
+        running = (lengths.index_select(0, order)[None, :] > torch.arange(T, device=dev)[:, None]).sum(
+            1
+        )  # [T]
         counts = [n for n in running.tolist() if n > 0]  # episodes still running at each step
         if not counts:
             return inputs.new_zeros(B, T, N, self.head.bias.shape[-1])
-        slots = torch.cat([t * B + torch.arange(n) for t, n in enumerate(counts)])  # [V] into (t, b)
+        slots = torch.cat(
+            [t * B + torch.arange(n, device=dev) for t, n in enumerate(counts)]
+        )  # [V] into (t, b)
         x = inputs.index_select(0, order).permute(2, 1, 0, 3).reshape(N, T * B, -1)  # [N, T*B, in]
         x = x.index_select(1, slots)  # [N, V, in]: only the steps that exist
         gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped(x)))  # [N, V, 3H]

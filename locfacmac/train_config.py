@@ -26,6 +26,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import torch
+
 from groundwork.configs import config_from_overrides, is_real, nonnegative_float, positive_float, positive_int
 from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
@@ -60,6 +62,9 @@ class TrainConfig:
     # machine and OpenMP's spinning wait collapses when the cores are busy (BENCHMARKS.md,
     # "Threads under load"); results repeat for a fixed count
     threads: int = 1
+    device: str = (
+        "cpu"  # "cuda" (or "cuda:N") where torch sees a GPU: envs, buffer and networks all live there
+    )
 
     gamma: float = 0.99
     td_lambda: float = 0.2
@@ -138,6 +143,7 @@ class TrainConfig:
             raise InvalidInput(
                 f"{name}: optimiser must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}"
             )
+        check_device(self.device, name)
         for key in ("share_params", "agent_id", "critic_last_action"):
             if not isinstance(getattr(self, key), bool):
                 raise InvalidInput(f"{name}: {key} must be true or false, got {getattr(self, key)!r}")
@@ -149,6 +155,23 @@ class TrainConfig:
         plain["partition"] = self.partition.to_plain()
         plain["graph"] = self.graph.to_plain()
         return plain
+
+
+def check_device(device: object, owner: str) -> str:
+    """``device`` if torch can put tensors there: "cpu", or "cuda" / "cuda:N" with a GPU."""
+    try:
+        parsed = torch.device(device) if isinstance(device, str) else None
+    except RuntimeError:
+        parsed = None
+    if parsed is None or parsed.type not in ("cpu", "cuda"):
+        raise InvalidInput(f"{owner}: device must be cpu, cuda or cuda:N, got {device!r}")
+    if parsed.type == "cuda" and not torch.cuda.is_available():
+        raise InvalidInput(
+            f"{owner}: device {device!r}: torch sees no GPU here (torch.cuda.is_available() is False)"
+        )
+    if parsed.type == "cuda" and (parsed.index or 0) >= torch.cuda.device_count():
+        raise InvalidInput(f"{owner}: device {device!r}: torch sees {torch.cuda.device_count()} GPU(s)")
+    return device
 
 
 # Fields whose default a layer below the user decides; a None given for one means "not given".

@@ -89,9 +89,17 @@ def task_spec(env: VecEnv, partition: Partition, neighbourhoods: tuple[tuple[int
 def build_run(config: TrainConfig) -> Run:
     """Environments, partition, kappa-hop neighbourhoods, learner and buffer for ``config``."""
     torch.set_num_threads(config.threads)
-    env = make_env(config.env, config.num_envs, config.seed, autoreset_mode="disabled", **config.env_args)
+    device = config.device
+    env = make_env(
+        config.env, config.num_envs, config.seed, device=device, autoreset_mode="disabled", **config.env_args
+    )
     test_env = make_env(
-        config.env, config.test_episodes, config.seed, autoreset_mode="disabled", **config.env_args
+        config.env,
+        config.test_episodes,
+        config.seed,
+        device=device,
+        autoreset_mode="disabled",
+        **config.env_args,
     )
     partition = resolve_partition(config.partition, env)
     graph = resolve_graph(config.graph, env)
@@ -99,9 +107,9 @@ def build_run(config: TrainConfig) -> Run:
     torch.manual_seed(config.seed)  # network initialisation
     learner = build_learner(task, config)
     buffer = EpisodeBuffer(
-        config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim
+        config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim, device=device
     )
-    generator = torch.Generator().manual_seed(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)  # on the CPU: one random stream on any device
     found = reference_return(config.env, config.env_args)
     reference = found.mean if found is not None and found.mean > 0 else None
     return Run(config, env, test_env, partition, task, learner, buffer, generator, reference)

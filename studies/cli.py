@@ -187,6 +187,7 @@ def build_parser() -> Parser:
     evaluate.add_argument(
         "--seed", type=int, default=12345, help="seed of the evaluation episodes (default 12345)"
     )
+    evaluate.add_argument("--device", default="cpu", help="cpu (default) or cuda: where the episodes run")
 
     add_study_parser(commands)
     return parser
@@ -431,7 +432,8 @@ def run_study_command(args: argparse.Namespace) -> None:
 def run_evaluate(args: argparse.Namespace) -> None:
     from locfacmac.evaluation import evaluate
 
-    print(evaluate(args.checkpoint, check_positive("--episodes", args.episodes), seed=args.seed).describe())
+    episodes = check_positive("--episodes", args.episodes)
+    print(evaluate(args.checkpoint, episodes, seed=args.seed, device=args.device).describe())
 
 
 def run_envs(args: argparse.Namespace) -> None:

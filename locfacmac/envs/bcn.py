@@ -105,7 +105,9 @@ class BCN(VecEnv):
         self.state_dim = 6 * N
         dev = self.device
         stride = config.region_size - config.overlap
-        rows, cols = torch.arange(N) // C, torch.arange(N) % C
+        # the constant maps below are built on the CPU, then moved to the env's device
+        agents = torch.arange(N, device="cpu")
+        rows, cols = agents // C, agents % C
         self.low = torch.stack([cols * stride, rows * stride], -1).float()  # [N, 2]
         self.high = self.low + config.region_size  # [N, 2]
         self.neighbours = neighbour_table(R, C)  # [N, 8], -1 where the cell is off the grid
@@ -296,7 +298,7 @@ class BCN(VecEnv):
 
 def neighbour_table(rows: int, cols: int) -> Tensor:
     """``[N, 8]`` index of the robot in each neighbouring cell (``NEIGHBOUR_OFFSETS``), -1 if none."""
-    table = torch.full((rows * cols, len(NEIGHBOUR_OFFSETS)), -1, dtype=torch.long)
+    table = torch.full((rows * cols, len(NEIGHBOUR_OFFSETS)), -1, dtype=torch.long, device="cpu")
     for i in range(rows * cols):
         r, c = divmod(i, cols)
         for k, (dr, dc) in enumerate(NEIGHBOUR_OFFSETS):
@@ -309,8 +311,8 @@ def observation_map(low: Tensor, neighbours: Tensor, size: float) -> tuple[Tenso
     """``W [6N, N*obs_dim]`` and ``b`` with ``obs = flat_state @ W + b`` (layout in the module docstring)."""
     N, K = neighbours.shape
     D = 6 + 5 * K
-    W = torch.zeros(6 * N, N * D)
-    b = torch.zeros(N * D)
+    W = torch.zeros(6 * N, N * D, device="cpu")
+    b = torch.zeros(N * D, device="cpu")
     half = size / 2
 
     def col(i: int, k: int) -> int:
@@ -350,7 +352,7 @@ def pair_difference_map(pairs: Tensor, n: int, first: tuple[int, int], second: t
     """``[6N, 2P]`` so that ``flat_state @ map`` gives, for pair ``(a, b)``, ``first(a) - second(b)``
     along x (first P columns) and y (last P columns); ``first``/``second`` name state rows."""
     P = len(pairs)
-    M = torch.zeros(6 * n, 2 * P)
+    M = torch.zeros(6 * n, 2 * P, device="cpu")
     for p, (a, b) in enumerate(pairs.tolist()):
         for axis in range(2):
             M[first[axis] * n + a, axis * P + p] += 1.0
@@ -369,7 +371,7 @@ def reference_policy(env: BCN, braking: float = 0.1) -> Callable[[Tensor], Tenso
     them can be covered at once).  Over 512 episodes (seed 0) braking 0 and 0.1 score alike
     (414.5), 0.3 406.7, 0.5 334.8."""
     cfg = env.config
-    moves = torch.tensor(MOVES)  # [5, 2]
+    moves = torch.tensor(MOVES, device=env.device)  # [5, 2]
     push = cfg.accel * DT
 
     def act(obs: Tensor) -> Tensor:

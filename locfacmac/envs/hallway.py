@@ -156,7 +156,7 @@ class Hallway(VecEnv):
         self.max_chain = int(self.chain.max())
         self.obs_dim = self.max_chain + 2
         self.state_dim = N * self.obs_dim
-        group_of = torch.empty(N, dtype=torch.long)
+        group_of = torch.empty(N, dtype=torch.long, device="cpu")
         for g, members in enumerate(self.reward_groups):
             group_of[list(members)] = g
         self.group_of = group_of.to(dev)  # [N]
@@ -271,7 +271,7 @@ def reference_policy(env: Hallway) -> Callable[[Tensor], Tensor]:
     step lies beyond its end never arrive)."""
     N = env.n_agents
     longest = int(env.chain.max())
-    arrival = torch.empty(N, dtype=torch.long)
+    arrival = torch.empty(N, dtype=torch.long, device=env.device)
     for g, members in enumerate(env.reward_groups):
         arrival[list(members)] = longest + g
 

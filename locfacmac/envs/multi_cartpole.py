@@ -107,7 +107,8 @@ def cartpole_accelerations(force: Tensor, theta: Tensor, theta_dot: Tensor) -> t
 
 def spring_laplacian(n: int) -> Tensor:
     """Laplacian ``[n, n]`` of the spring chain wall-0-1-...-(n-1)-wall (walls are not nodes)."""
-    lap = 2 * torch.eye(n) - torch.diag(torch.ones(n - 1), 1) - torch.diag(torch.ones(n - 1), -1)
+    ones = torch.ones(n - 1, device="cpu")
+    lap = 2 * torch.eye(n, device="cpu") - torch.diag(ones, 1) - torch.diag(ones, -1)
     return lap
 
 
@@ -259,7 +260,7 @@ def cartpole_gain(spring_k: float) -> np.ndarray:
 def reference_policy(env: MultiCartPole) -> Callable[[Tensor], Tensor]:
     """Each cart pushes with the sign of the LQR force of its own observation, the springs of
     its neighbours being its disturbance (it balances every pole for all 300 steps)."""
-    gain = torch.tensor(cartpole_gain(env.config.spring_k), dtype=torch.float32)
+    gain = torch.tensor(cartpole_gain(env.config.spring_k), dtype=torch.float32, device=env.device)
 
     def act(obs: Tensor) -> Tensor:
         force = -(obs[..., :4] @ gain)  # [B, N]: displacement, x_dot, theta, theta_dot

@@ -40,7 +40,7 @@ def reference_policy(env: VecEnv) -> Policy | None:
 def episode_returns(env: VecEnv, policy: Policy, seed: int) -> Tensor:
     """Global returns ``[B]`` of one episode in each copy of ``env`` (autoreset disabled)."""
     obs, _ = env.reset(seed)
-    total = torch.zeros(env.num_envs)
+    total = torch.zeros(env.num_envs, device=env.device)
     for _ in range(env.episode_limit):
         obs, _, rewards, terminated, truncated, _ = env.step(policy(obs))
         total += rewards.sum(-1)

@@ -58,6 +58,8 @@ class ActorCriticLearner:
         self.mixer = BlockMixers(
             task.neighbourhoods, N, task.state_dim, config.mixer, config.mixing_embed, config.hypernet_embed
         )
+        for net in (self.policy, self.critic, self.mixer):
+            net.to(config.device)
         common = dict(
             kind=config.optimiser, clip=config.grad_norm_clip, target_rate=config.target_update_rate
         )
@@ -70,7 +72,7 @@ class ActorCriticLearner:
             lr=config.critic_lr,
             **common,
         )
-        self.member = membership(task.blocks, task.n_agents)  # [N, K]
+        self.member = membership(task.blocks, task.n_agents).to(config.device)  # [N, K]
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
         c = self.config

@@ -51,11 +51,12 @@ class LearnerConfig:
     hypernet_embed: int
     share_params: bool
     agent_id: bool
+    device: str  # where the networks live; they are initialised on the CPU first, so a seed gives the same weights anywhere
 
 
 def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:
     """``M [N, K]`` with M[i, k] = 1 when agent i is in block k."""
-    m = torch.zeros(n_agents, len(blocks))
+    m = torch.zeros(n_agents, len(blocks), device="cpu")  # learners move it to their device
     for k, block in enumerate(blocks):
         m[list(block), k] = 1.0
     return m
@@ -78,7 +79,7 @@ def agent_inputs(obs: Tensor, actions: Tensor, n_actions: int, agent_id: bool) -
     last[:, 1:] = F.one_hot(actions, n_actions).to(obs.dtype)
     parts = [obs, last]
     if agent_id:
-        parts.append(torch.eye(N, dtype=obs.dtype).expand(B, T1, N, N))
+        parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, T1, N, N))
     return torch.cat(parts, -1)
 
 
@@ -92,7 +93,7 @@ def step_inputs(obs: Tensor, last_actions: Tensor | None, n_actions: int, agent_
     )
     parts = [obs, last]
     if agent_id:
-        parts.append(torch.eye(N, dtype=obs.dtype).expand(B, N, N))
+        parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, N, N))
     return torch.cat(parts, -1)
 
 
@@ -212,7 +213,8 @@ class TrainedNets:
 def straight_through_gumbel(logits: Tensor, temperature: float, generator: torch.Generator) -> Tensor:
     """A one-hot sample of softmax(logits) whose gradient is that of the relaxed sample
     (straight-through Gumbel-softmax, as FACMAC's discrete actors): ``[..., A]``."""
-    u = torch.rand(logits.shape, generator=generator).clamp_(1e-10, 1 - 1e-7)
+    u = torch.rand(logits.shape, generator=generator, device=generator.device).to(logits.device)
+    u = u.clamp_(1e-10, 1 - 1e-7)
     soft = torch.softmax((logits - torch.log(-torch.log(u))) / temperature, -1)
     hard = F.one_hot(soft.argmax(-1), logits.shape[-1]).to(soft.dtype)
     return hard - soft.detach() + soft

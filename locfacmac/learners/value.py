@@ -50,6 +50,7 @@ class ValueLearner:
             config.mixing_embed,
             config.hypernet_embed,
         )
+        self.policy.to(config.device), self.mixer.to(config.device)
         self.nets = TrainedNets(
             {"policy": self.policy, "mixer": self.mixer},
             optimiser_name="optimiser",
@@ -58,7 +59,7 @@ class ValueLearner:
             clip=config.grad_norm_clip,
             target_rate=config.target_update_rate,
         )
-        self.member = membership(task.blocks, task.n_agents)  # [N, K]
+        self.member = membership(task.blocks, task.n_agents).to(config.device)  # [N, K]
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
         c = self.config
