@@ -26,7 +26,9 @@ class GroupedLinear(nn.Module):
         # initialised on the CPU whatever torch's default device: a seed gives the same weights
         # on any device, and the learner moves the module to its own afterwards
         cpu = torch.device("cpu")
-        self.weight = nn.Parameter(torch.empty(groups, in_features, out_features, device=cpu).uniform_(-bound, bound))
+        self.weight = nn.Parameter(
+            torch.empty(groups, in_features, out_features, device=cpu).uniform_(-bound, bound)
+        )
         self.bias = nn.Parameter(torch.empty(groups, out_features, device=cpu).uniform_(-bound, bound))
 
     def forward(self, x: Tensor) -> Tensor:

@@ -88,10 +88,23 @@ def test_rollout_discovery_into_a_file_fails_at_once(tmp_path):
     target.write_text("keep me")
     # the 12-agent hallway's rollout discovery takes seconds; the refusal must come first
     result = subprocess.run(
-        [sys.executable, "-m", "studies.cli", "discover", "--env", "hallway", "--mode", "rollout", "--out",
-         str(target)],
-        capture_output=True, text=True, timeout=60, cwd=tmp_path,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "studies.cli",
+            "discover",
+            "--env",
+            "hallway",
+            "--mode",
+            "rollout",
+            "--out",
+            str(target),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
     assert result.returncode == 2 and "exists and is not a folder" in result.stderr
     assert "discover hallway" not in result.stderr, "the discovery ran before the refusal"
 
@@ -122,17 +135,25 @@ def test_render_into_missing_folders_creates_them(tmp_path, capsys):
 def test_env_args_that_are_not_a_mapping_are_refused(tmp_path, capsys, how):
     config = tmp_path / "c.yaml"
     config.write_text("env: hallway\nenv_args: [1, 2]\n")
-    argv = ["train", "--env", "hallway", *[str(config) if a == "CONFIG" else a for a in how], "--out",
-            str(tmp_path / "run")]  # fmt: skip
+    argv = [
+        "train",
+        "--env",
+        "hallway",
+        *[str(config) if a == "CONFIG" else a for a in how],
+        "--out",
+        str(tmp_path / "run"),
+    ]
     assert "env_args must be a mapping of env settings" in error_of(capsys, argv)
     assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.parametrize(
     ("setting", "hint"),
-    [("algorithms=[nonsuch]", """algorithms='["nonsuch"]'"""),
-     ("partitions.fixed=[bogus]", """partitions.fixed='["bogus"]'""")],
-)  # fmt: skip
+    [
+        ("algorithms=[nonsuch]", """algorithms='["nonsuch"]'"""),
+        ("partitions.fixed=[bogus]", """partitions.fixed='["bogus"]'"""),
+    ],
+)
 def test_a_list_of_bare_words_is_called_invalid_json_with_the_quoting_shown(tmp_path, capsys, setting, hint):
     err = error_of(capsys, ["study", "--preset", "quick", "--out", str(tmp_path / "s"), "--set", setting])
     assert "is not valid JSON" in err and hint in err
@@ -140,8 +161,10 @@ def test_a_list_of_bare_words_is_called_invalid_json_with_the_quoting_shown(tmp_
 
 
 def test_a_single_word_where_a_list_belongs_is_named(tmp_path, capsys):
-    err = error_of(capsys, ["study", "--preset", "quick", "--out", str(tmp_path / "s"), "--set",
-                            "partitions.fixed=groups"])  # fmt: skip
+    err = error_of(
+        capsys,
+        ["study", "--preset", "quick", "--out", str(tmp_path / "s"), "--set", "partitions.fixed=groups"],
+    )
     assert "study partitions: fixed must be a list, got 'groups'" in err
 
 
@@ -168,8 +191,25 @@ def test_a_graph_with_wrong_node_ids_names_its_file(tmp_path, capsys):
 
 def test_evaluate_on_a_folder_names_the_checkpoint_inside(tmp_path, capsys):
     run = tmp_path / "run"
-    main(["train", *HALLWAY, "--steps", "60", "--num-envs", "2", "--set", "batch_size=2", "--set",
-          "test_episodes=2", "--set", "log_interval=30", "--quiet", "--out", str(run)])  # fmt: skip
+    main(
+        [
+            "train",
+            *HALLWAY,
+            "--steps",
+            "60",
+            "--num-envs",
+            "2",
+            "--set",
+            "batch_size=2",
+            "--set",
+            "test_episodes=2",
+            "--set",
+            "log_interval=30",
+            "--quiet",
+            "--out",
+            str(run),
+        ]
+    )
     err = error_of(capsys, ["evaluate", "--checkpoint", str(run)])
     assert f"{run}: is a folder, not a checkpoint file; give {run / 'final.pt'}" in err
     err = error_of(capsys, ["evaluate", "--checkpoint", str(tmp_path)])
@@ -178,9 +218,27 @@ def test_evaluate_on_a_folder_names_the_checkpoint_inside(tmp_path, capsys):
 
 def test_a_run_that_diverges_before_its_first_checkpoint_says_why_and_resume_says_the_same(tmp_path, capsys):
     run = tmp_path / "run"
-    argv = ["train", *HALLWAY, "--alg", "locfacmac", "--steps", "400", "--num-envs", "2", "--set", "batch_size=2",
-            "--set", "actor_lr=1e30", "--set", "critic_lr=1e30", "--set", "test_episodes=2", "--quiet", "--out",
-            str(run)]  # fmt: skip
+    argv = [
+        "train",
+        *HALLWAY,
+        "--alg",
+        "locfacmac",
+        "--steps",
+        "400",
+        "--num-envs",
+        "2",
+        "--set",
+        "batch_size=2",
+        "--set",
+        "actor_lr=1e30",
+        "--set",
+        "critic_lr=1e30",
+        "--set",
+        "test_episodes=2",
+        "--quiet",
+        "--out",
+        str(run),
+    ]
     err = error_of(capsys, argv)
     assert "training diverged at t_env" in err and "no checkpoint had been written yet" in err
     note = (run / "FAILED").read_text().strip()

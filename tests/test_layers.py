@@ -18,14 +18,25 @@ RULES = (
     ("groundwork", ("groundwork",)),
     ("partitioning", ("groundwork", "partitioning")),
     ("locfacmac.envs", ("groundwork", "locfacmac.envs")),
-    ("locfacmac.learners", ("groundwork", "partitioning", "locfacmac.envs", "locfacmac.learners",
-                            "locfacmac.algorithms", "locfacmac.buffer", "locfacmac.networks", "locfacmac.mixer",
-                            "locfacmac.td")),
+    (
+        "locfacmac.learners",
+        (
+            "groundwork",
+            "partitioning",
+            "locfacmac.envs",
+            "locfacmac.learners",
+            "locfacmac.algorithms",
+            "locfacmac.buffer",
+            "locfacmac.networks",
+            "locfacmac.mixer",
+            "locfacmac.td",
+        ),
+    ),
     ("locfacmac", ("groundwork", "partitioning", "locfacmac")),
     ("depgraph", ("groundwork", "partitioning", "locfacmac", "depgraph")),
     ("studies", PROJECT),
     ("benchmarks", ("groundwork", "partitioning", "locfacmac", "depgraph", "benchmarks")),
-)  # fmt: skip
+)
 
 
 def module_name(path: Path) -> str:
