@@ -63,7 +63,7 @@ def training_rate(env: str, alg: str, num_envs: int, repeats: int, iterations: i
         {"env": env, "alg": alg, "num_envs": num_envs, "buffer_episodes": 1000, "threads": threads}
     )
     run = build_run(config)
-    actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
+    actor = AgentActor(run.learner.policy, run.learner.inputs)
     counted = [0]
 
     def collect() -> None:

@@ -31,7 +31,7 @@ from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.envs import env_spec, make_env
 from locfacmac.learners import learner_kind
-from locfacmac.learners.common import Steps, agent_inputs, apply_gradients, make_optimiser, soft_update
+from locfacmac.learners.common import Steps, apply_gradients, make_optimiser, soft_update
 from locfacmac.train_config import TrainConfig, check_device, resolve_train_config
 from locfacmac.training import Run, build_run
 
@@ -229,13 +229,13 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
     a_j spread jitters from update to update; the average steadies it)."""
     run = learner_run(config, seed)
     c = run.config
-    in_dim = run.task.input_dim(False) if config.pair_last_action else run.env.obs_dim
+    in_dim = run.learner.inputs.dim if config.pair_last_action else run.env.obs_dim
     critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden).to(config.device)
     target = copy.deepcopy(critics).requires_grad_(False)
     params = list(critics.parameters())
     optimiser = make_optimiser(params, "adam", config.pair_lr)
     rate = config.pair_target_rate
-    actor = AgentActor(run.learner.policy, run.task.n_actions, False)
+    actor = AgentActor(run.learner.policy, run.learner.inputs)
     A = run.task.n_actions
     # the learners act only through epsilon-greedy play and greedy pair targets: with neither,
     # training them would change nothing but the time taken
@@ -270,7 +270,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
                 if k:
                     batch = run.buffer.sample(c.batch_size, run.generator)
                 steps = Steps.of(batch.mask)
-                inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
+                inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
                 seen = pair_inputs(batch, inputs, config.pair_last_action)
                 rows = Steps.rows(seen, steps.taken)  # [V, N, in]
                 actions = Steps.rows(batch.actions, steps.taken_flat)  # [V, N]
@@ -292,7 +292,7 @@ def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bo
     for _ in range(batches):
         batch = run.buffer.sample(run.config.batch_size, run.generator)
         steps = Steps.of(batch.mask)
-        inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
+        inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
         rows = Steps.rows(pair_inputs(batch, inputs, last_action), steps.taken)
         total += influence(critics(rows)).double().sum(1).cpu()
         count += rows.shape[0]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from locfacmac.learners.common import step_inputs
+from locfacmac.learners.inputs import InputSpec
 from locfacmac.networks import RecurrentAgents
 
 
@@ -33,23 +33,27 @@ def exploration_draws(
 
 
 class AgentActor:
-    """Acts for ``B`` copies at once, carrying each agent's GRU state and last action."""
+    """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
+    step of its episode (episodes start together at :meth:`reset`)."""
 
-    def __init__(self, net: RecurrentAgents, n_actions: int, agent_id: bool) -> None:
-        self.net, self.n_actions, self.agent_id = net, n_actions, agent_id
+    def __init__(self, net: RecurrentAgents, inputs: InputSpec) -> None:
+        self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
+        self.t: Tensor | None = None
 
     def reset(self, batch: int) -> None:
         self.hidden = self.net.initial_state(batch)  # [B, N, H]
         self.last = None
+        self.t = torch.zeros(batch, dtype=torch.long, device=self.hidden.device)  # [B]
 
     @torch.no_grad()
     def __call__(self, obs: Tensor, epsilon: float = 0.0, generator: torch.Generator | None = None) -> Tensor:
         """``obs [B, N, D] -> actions [B, N]`` (int64)."""
         if self.hidden is None or self.hidden.shape[0] != obs.shape[0]:
             self.reset(obs.shape[0])
-        inputs = step_inputs(obs, self.last, self.n_actions, self.agent_id)
+        inputs = self.inputs.step(obs, self.last, self.t)
+        self.t = self.t + 1
         out, self.hidden = self.net(inputs, self.hidden)
         actions = out.argmax(-1)  # [B, N]
         if epsilon > 0:

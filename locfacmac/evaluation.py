@@ -65,16 +65,15 @@ def load_policy(path: str | Path, device: str = "cpu") -> TrainedPolicy:
     config.validate()
     t = saved["task"]
     task = TaskSpec(
-        t["n_agents"],
-        t["n_actions"],
-        t["obs_dim"],
-        t["state_dim"],
-        tuple(map(tuple, t["blocks"])),
-        tuple(map(tuple, t["neighbourhoods"])),
+        **{
+            **t,
+            "blocks": tuple(map(tuple, t["blocks"])),
+            "neighbourhoods": tuple(map(tuple, t["neighbourhoods"])),
+        }
     )
     learner = build_learner(task, config)
     learner.policy.load_state_dict(saved["learner"]["policy"])
-    return TrainedPolicy(config, task, AgentActor(learner.policy, task.n_actions, config.agent_id))
+    return TrainedPolicy(config, task, AgentActor(learner.policy, learner.inputs))
 
 
 def evaluate(path: str | Path, episodes: int, seed: int = 0, device: str = "cpu") -> Evaluation:

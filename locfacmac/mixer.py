@@ -7,6 +7,9 @@ weights, so dQ_J/dQ_i >= 0.  Neighbourhoods have different sizes; they are padde
 the largest one with a constant 0 input (never an agent's Q_i), so an agent outside
 N_kappa(J) has exactly zero influence on Q_J.  ``kind="sum"`` (VDN) adds the block's
 inputs instead; with singleton blocks and kappa = 0 that is IQL's identity.
+``kind="nonmonotonic"`` is the same hypernetwork mixer with signed weights, FACMAC's
+option for its critic: there the actors, not an argmax over Q_J, choose the actions, so
+nothing needs dQ_J/dQ_i >= 0 (the value learners refuse it).
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from torch import Tensor, nn
 
 from locfacmac.networks import GroupedLinear
 
-MIXER_KINDS = ("qmix", "sum")
+MIXER_KINDS = ("qmix", "nonmonotonic", "sum")
 
 
 def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> Tensor:
@@ -58,7 +61,7 @@ class BlockMixers(nn.Module):
         self.kind = kind
         K, M = index.shape
         self.blocks, self.width, self.embed = K, M, embed
-        if kind == "qmix":
+        if kind in ("qmix", "nonmonotonic"):
             # Hypernetworks Linear -> ReLU -> Linear of the state, one set per block.
             self.w1 = nn.ModuleList(
                 [GroupedLinear(K, state_dim, hyper_embed), GroupedLinear(K, hyper_embed, M * embed)]
@@ -68,6 +71,11 @@ class BlockMixers(nn.Module):
             )
             self.b1 = GroupedLinear(K, state_dim, embed)
             self.v = nn.ModuleList([GroupedLinear(K, state_dim, embed), GroupedLinear(K, embed, 1)])
+
+    def mixing_weight(self, raw: Tensor) -> Tensor:
+        """The hypernetworks' output as mixing weights: made non-negative for ``qmix``
+        (monotonic Q_J), left signed for ``nonmonotonic``."""
+        return raw.abs() if self.kind == "qmix" else raw
 
     def forward(self, agent_q: Tensor, state: Tensor) -> Tensor:
         q = gather_block_inputs(agent_q, self.index)  # [..., K, M], padding already 0
@@ -79,11 +87,9 @@ class BlockMixers(nn.Module):
         # No mask on w1: padded inputs are the constant 0, so padded weights neither change
         # Q_J nor receive gradient.  A broadcast product, not einsum: einsum makes K*R
         # tiny matrix products of it.
-        w1 = (
-            self.w1[1].grouped(torch.relu(self.w1[0].shared_input(s))).abs().view(K, -1, M, E)
-        )  # [K, R, M, E]
-        hidden = F.elu((q[..., None] * w1).sum(-2) + self.b1.shared_input(s))  # [K, R, E]
-        w2 = self.w2[1].grouped(torch.relu(self.w2[0].shared_input(s))).abs()  # [K, R, E]
+        w1 = self.w1[1].grouped(torch.relu(self.w1[0].shared_input(s))).view(K, -1, M, E)  # [K, R, M, E]
+        hidden = F.elu((q[..., None] * self.mixing_weight(w1)).sum(-2) + self.b1.shared_input(s))  # [K, R, E]
+        w2 = self.mixing_weight(self.w2[1].grouped(torch.relu(self.w2[0].shared_input(s))))  # [K, R, E]
         v = self.v[1].grouped(torch.relu(self.v[0].shared_input(s))).squeeze(-1)  # [K, R]
         out = (hidden * w2).sum(-1) + v  # [K, R]
         return out.transpose(0, 1).reshape(*lead, K)

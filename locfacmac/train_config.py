@@ -33,6 +33,7 @@ from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
 from locfacmac.envs.registry import env_config, env_spec, make_env
 from locfacmac.learners import learner_kind
+from locfacmac.learners.inputs import TIME_INPUTS
 from partitioning.spec import GraphSpec, PartitionSpec
 
 # The Hallway column of the paper's table, for environments that bring no settings.
@@ -87,6 +88,14 @@ class TrainConfig:
     hypernet_embed: int = 64
     share_params: bool = False  # the paper shares nothing
     agent_id: bool = False  # append a one-hot agent id to agent inputs
+    # time features of the step in the agents', critics' and mixers' inputs: none, fraction
+    # (t / episode_limit), onehot or fraction_onehot (locfacmac.learners.inputs)
+    time_input: str = "none"
+    # the actor-critic learner's critic mixers with signed weights (not monotonic in Q_i)
+    monotonic_mixer: bool = True
+    # Weighted QMIX's optimistic weighting: TD errors where the target is below the
+    # estimate weigh this much (1: the plain TD loss); both learners
+    optimistic_weight: float = 1.0
     gumbel_temperature: float = 1.0
     actor_logit_reg: float = 0.001  # FACMAC's penalty on the actor's squared logits
 
@@ -144,7 +153,18 @@ class TrainConfig:
                 f"{name}: optimiser must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}"
             )
         check_device(self.device, name)
-        for key in ("share_params", "agent_id", "critic_last_action"):
+        if self.time_input not in TIME_INPUTS:
+            raise InvalidInput(
+                f"{name}: time_input must be one of {', '.join(TIME_INPUTS)}, got {self.time_input!r}"
+            )
+        if not is_real(self.optimistic_weight) or not 0 < self.optimistic_weight <= 1:
+            raise InvalidInput(f"{name}: optimistic_weight must be in (0, 1], got {self.optimistic_weight!r}")
+        if not self.monotonic_mixer and spec.learner == "value":
+            raise InvalidInput(
+                f"{name}: {self.alg} acts by the argmax of its agents' Q-values, which needs a monotonic "
+                "mixer; monotonic_mixer=false is for facmac and locfacmac"
+            )
+        for key in ("share_params", "agent_id", "critic_last_action", "monotonic_mixer"):
             if not isinstance(getattr(self, key), bool):
                 raise InvalidInput(f"{name}: {key} must be true or false, got {getattr(self, key)!r}")
 

@@ -83,7 +83,15 @@ class TrainResult:
 
 
 def task_spec(env: VecEnv, partition: Partition, neighbourhoods: tuple[tuple[int, ...], ...]) -> TaskSpec:
-    return TaskSpec(env.n_agents, env.n_actions, env.obs_dim, env.state_dim, partition.blocks, neighbourhoods)
+    return TaskSpec(
+        env.n_agents,
+        env.n_actions,
+        env.obs_dim,
+        env.state_dim,
+        partition.blocks,
+        neighbourhoods,
+        env.episode_limit,
+    )
 
 
 def build_run(config: TrainConfig) -> Run:
@@ -163,7 +171,7 @@ def train(
         write_text(out / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
         reset_window(state)
     board = tensorboard_writer(out, log.read())
-    actor = AgentActor(run.learner.policy, run.task.n_actions, config.agent_id)
+    actor = AgentActor(run.learner.policy, run.learner.inputs)
     started = time.perf_counter() - state.wall_s
     bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
     bar.update(min(state.t_env, config.steps))

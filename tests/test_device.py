@@ -27,7 +27,7 @@ def small(alg, **overrides):
 @pytest.mark.parametrize("alg", ["qmix", "locfacmac", "iql"])
 def test_collection_buffer_and_update_make_every_tensor_on_the_runs_device(alg):
     run = build_run(small(alg))
-    actor = AgentActor(run.learner.policy, run.task.n_actions, False)
+    actor = AgentActor(run.learner.policy, run.learner.inputs)
     play = lambda obs, s, t: actor(obs, 0.5, run.generator)  # noqa: E731
     run.buffer.insert(collect_episodes(run.env, play))
     run.learner.update(run.buffer.sample(4, run.generator), run.generator)  # the optimisers' own state, first

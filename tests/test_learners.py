@@ -59,10 +59,8 @@ def test_with_gamma_zero_each_block_target_is_exactly_its_summed_local_reward(al
         batch = random_batch(
             make_env("hallway", 16, seed=int(torch.randint(100, (1,))), autoreset_mode="disabled", **SMALL)
         ).trimmed()
-    from locfacmac.learners.common import agent_inputs
-
     steps = Steps.of(batch.mask)
-    inputs = agent_inputs(batch.obs, batch.actions, run.task.n_actions, False)
+    inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
     if alg == "lomaq":
         q = run.learner.policy.unroll(inputs, batch.input_lengths)
         targets = run.learner.targets(batch, steps, inputs, q)
@@ -112,9 +110,10 @@ def test_straight_through_gumbel_is_one_hot_with_the_softmax_gradient():
 
 def test_uniform_play_without_the_net_draws_what_the_actor_draws_at_epsilon_one():
     from locfacmac.acting import AgentActor, exploration_draws
+    from locfacmac.learners.inputs import InputSpec
 
     net = RecurrentAgents(5, 9, 3)
-    actor = AgentActor(net, 3, agent_id=False)
+    actor = AgentActor(net, InputSpec(obs_dim=6, n_agents=5, n_actions=3, episode_limit=10))
     actor.reset(6)
     obs = torch.zeros(6, 5, 6)
     by_actor, by_draws = torch.Generator().manual_seed(4), torch.Generator().manual_seed(4)

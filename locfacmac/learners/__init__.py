@@ -47,7 +47,8 @@ def build_learner(task: TaskSpec, config: Any) -> Learner:
     """The learner of ``config.alg`` (a ``TrainConfig``), built from the fields it reads."""
     spec = algorithm(config.alg)
     kind = learner_kind(spec.learner)
-    return kind.learner_class(task, config_from_fields(kind.config_class, config, mixer=spec.mixer))
+    mixer = "nonmonotonic" if spec.mixer == "qmix" and not config.monotonic_mixer else spec.mixer
+    return kind.learner_class(task, config_from_fields(kind.config_class, config, mixer=mixer))
 
 
 def learner_state(learner: Learner) -> dict[str, Any]:

@@ -25,7 +25,6 @@ from locfacmac.learners.common import (
     Steps,
     TaskSpec,
     TrainedNets,
-    agent_inputs,
     block_td_loss,
     membership,
     straight_through_gumbel,
@@ -50,13 +49,17 @@ class ActorCriticLearner:
     def __init__(self, task: TaskSpec, config: ActorCriticConfig) -> None:
         self.task, self.config = task, config
         N, A = task.n_agents, task.n_actions
-        self.policy = RecurrentAgents(
-            N, task.input_dim(config.agent_id), A, config.hidden, config.share_params
-        )
-        critic_in = task.input_dim(config.agent_id) if config.critic_last_action else task.obs_dim
+        self.inputs = task.inputs(config.agent_id, config.time_input)
+        self.policy = RecurrentAgents(N, self.inputs.dim, A, config.hidden, config.share_params)
+        critic_in = self.inputs.dim if config.critic_last_action else task.obs_dim + self.inputs.time_dim
         self.critic = AgentCritics(N, critic_in, A, config.critic_hidden, config.share_params)
         self.mixer = BlockMixers(
-            task.neighbourhoods, N, task.state_dim, config.mixer, config.mixing_embed, config.hypernet_embed
+            task.neighbourhoods,
+            N,
+            task.state_dim + self.inputs.time_dim,
+            config.mixer,
+            config.mixing_embed,
+            config.hypernet_embed,
         )
         for net in (self.policy, self.critic, self.mixer):
             net.to(config.device)
@@ -78,14 +81,16 @@ class ActorCriticLearner:
         c = self.config
         A = self.task.n_actions
         steps = Steps.of(batch.mask)
-        inputs = agent_inputs(batch.obs, batch.actions, A, c.agent_id)  # [B, T+1, N, in]
+        inputs = self.inputs.episodes(batch.obs, batch.actions)  # [B, T+1, N, in]
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.taken)  # [V, N, D]
-        state = steps.rows(batch.state, steps.taken)  # [V, S]
+        state = steps.rows(self.inputs.episode_states(batch.state), steps.taken)  # [V, S (+ time)]
 
         taken = F.one_hot(steps.rows(batch.actions, steps.taken_flat), A).to(obs.dtype)  # [V, N, A]
         q_blocks = self.mixer(self.critic(obs, taken), state)  # [V, K]
         targets = steps.rows(self.targets(batch, steps, inputs), steps.taken_flat)  # [V, K]
-        critic_loss = self.critics.step(block_td_loss(q_blocks, targets), "the critic loss")
+        critic_loss = self.critics.step(
+            block_td_loss(q_blocks, targets, c.optimistic_weight), "the critic loss"
+        )
 
         logits = steps.rows(self.policy.unroll(inputs, batch.input_lengths), steps.taken)  # [V, N, A]
         actions = straight_through_gumbel(logits, c.gumbel_temperature, generator)
@@ -111,7 +116,7 @@ class ActorCriticLearner:
         logits = steps.rows(policy.unroll(inputs, batch.input_lengths), steps.reached)  # [R, N, A]
         greedy = F.one_hot(logits.argmax(-1), self.task.n_actions).to(logits.dtype)
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.reached)
-        state = steps.rows(batch.state, steps.reached)
+        state = steps.rows(self.inputs.episode_states(batch.state), steps.reached)
         values = steps.padded(mixer(critic(obs, greedy), state))  # [B, T+1, K]
         return td_targets(batch, values, self.member, self.config)
 
@@ -119,7 +124,7 @@ class ActorCriticLearner:
         """What a critic Q_i sees beside its action: the observation, and by default also the
         last action (and id) as the actor does, FACMAC's ``obs_last_action``.  Without it a
         critic cannot tell "wait, then go" from "go" in the Hallway: both states look alike."""
-        return inputs if self.config.critic_last_action else batch.obs
+        return inputs if self.config.critic_last_action else self.inputs.observations(batch.obs)
 
     def modules(self) -> dict[str, torch.nn.Module]:
         return {**self.actors.modules(), **self.critics.modules()}

@@ -15,6 +15,7 @@ from torch import Tensor, nn
 
 from groundwork.errors import TrainingDiverged
 from locfacmac.buffer import EpisodeBatch, flat_rows
+from locfacmac.learners.inputs import InputSpec
 from locfacmac.td import td_lambda_targets
 
 
@@ -28,10 +29,11 @@ class TaskSpec:
     state_dim: int
     blocks: tuple[tuple[int, ...], ...]
     neighbourhoods: tuple[tuple[int, ...], ...]  # N_kappa(J), one per block
+    episode_limit: int = 0  # steps per episode at most (the time inputs' range)
 
-    def input_dim(self, agent_id: bool) -> int:
-        """Per-agent input of the recurrent nets: observation, last action, optional id."""
-        return self.obs_dim + self.n_actions + (self.n_agents if agent_id else 0)
+    def inputs(self, agent_id: bool, time: str) -> InputSpec:
+        """What the per-agent networks read (``locfacmac.learners.inputs``)."""
+        return InputSpec(self.obs_dim, self.n_agents, self.n_actions, self.episode_limit, agent_id, time)
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,8 @@ class LearnerConfig:
     hypernet_embed: int
     share_params: bool
     agent_id: bool
+    time_input: str  # time features in the agents', critics' and mixers' inputs (locfacmac.learners.inputs)
+    optimistic_weight: float  # the TD loss's weight where the target is below the estimate (1: plain)
     device: str  # where the networks live; they are initialised on the CPU first, so a seed gives the same weights anywhere
 
 
@@ -65,36 +69,6 @@ def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:
 def block_rewards(rewards: Tensor, member: Tensor) -> Tensor:
     """``r_J = sum_{j in J} r_j``: ``rewards [..., N]`` (local) -> ``[..., K]``."""
     return rewards @ member
-
-
-def agent_inputs(obs: Tensor, actions: Tensor, n_actions: int, agent_id: bool) -> Tensor:
-    """Inputs of the recurrent nets over whole episodes.
-
-    ``obs [B, T+1, N, D]`` and ``actions [B, T, N]`` give ``[B, T+1, N, in]``: at step t,
-    the observation, the one-hot action of step t-1 (zeros at t = 0) and optionally the
-    agent's one-hot id.
-    """
-    B, T1, N, _ = obs.shape
-    last = obs.new_zeros(B, T1, N, n_actions)  # [B, T+1, N, A]
-    last[:, 1:] = F.one_hot(actions, n_actions).to(obs.dtype)
-    parts = [obs, last]
-    if agent_id:
-        parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, T1, N, N))
-    return torch.cat(parts, -1)
-
-
-def step_inputs(obs: Tensor, last_actions: Tensor | None, n_actions: int, agent_id: bool) -> Tensor:
-    """The same inputs for one step while acting: ``obs [B, N, D]`` -> ``[B, N, in]``."""
-    B, N, _ = obs.shape
-    last = (
-        obs.new_zeros(B, N, n_actions)
-        if last_actions is None
-        else F.one_hot(last_actions, n_actions).to(obs.dtype)
-    )
-    parts = [obs, last]
-    if agent_id:
-        parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, N, N))
-    return torch.cat(parts, -1)
 
 
 @dataclass(frozen=True)
@@ -134,9 +108,18 @@ def td_targets(batch: EpisodeBatch, values: Tensor, member: Tensor, config: Lear
     return td_lambda_targets(rewards, batch.terminated, batch.mask, values, config.gamma, config.td_lambda)
 
 
-def block_td_loss(q: Tensor, targets: Tensor) -> Tensor:
-    """``E_D[sum_J (y_J - Q_J)^2]`` over real steps: ``q``, ``targets [V, K]``."""
-    return ((q - targets.detach()) ** 2).sum(-1).mean()
+def block_td_loss(q: Tensor, targets: Tensor, optimistic_weight: float = 1.0) -> Tensor:
+    """``E_D[sum_J w_J (y_J - Q_J)^2]`` over real steps: ``q``, ``targets [V, K]``.
+
+    ``optimistic_weight`` below 1 is Weighted QMIX's optimistic weighting (OW; Rashid et
+    al. 2020), per block and step: w_J = 1 where the target is above the estimate, the
+    given weight elsewhere, so Q_J leans towards the better returns its joint actions
+    have had rather than their average under the others' exploration."""
+    error = targets.detach() - q
+    if optimistic_weight == 1.0:
+        return (error**2).sum(-1).mean()
+    weight = torch.where(error.detach() > 0, 1.0, optimistic_weight)
+    return (weight * error**2).sum(-1).mean()
 
 
 def make_optimiser(params: Iterable[nn.Parameter], kind: str, lr: float) -> torch.optim.Optimizer:

@@ -8,6 +8,7 @@ import torch
 from torch import Tensor, nn
 
 from locfacmac.buffer import EpisodeBatch
+from locfacmac.learners.inputs import InputSpec
 from locfacmac.networks import RecurrentAgents
 
 
@@ -20,6 +21,7 @@ class Learner(Protocol):
     """
 
     policy: RecurrentAgents  # the per-agent net that acts
+    inputs: InputSpec  # what policy reads at each step
     member: Tensor  # [N, K]: member[i, k] = 1 when agent i is in block k
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:

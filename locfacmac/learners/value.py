@@ -19,7 +19,6 @@ from locfacmac.learners.common import (
     Steps,
     TaskSpec,
     TrainedNets,
-    agent_inputs,
     block_td_loss,
     membership,
     td_targets,
@@ -39,13 +38,14 @@ class ValueLearner:
 
     def __init__(self, task: TaskSpec, config: ValueConfig) -> None:
         self.task, self.config = task, config
+        self.inputs = task.inputs(config.agent_id, config.time_input)
         self.policy = RecurrentAgents(
-            task.n_agents, task.input_dim(config.agent_id), task.n_actions, config.hidden, config.share_params
+            task.n_agents, self.inputs.dim, task.n_actions, config.hidden, config.share_params
         )
         self.mixer = BlockMixers(
             task.neighbourhoods,
             task.n_agents,
-            task.state_dim,
+            task.state_dim + self.inputs.time_dim,
             config.mixer,
             config.mixing_embed,
             config.hypernet_embed,
@@ -64,13 +64,14 @@ class ValueLearner:
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
         c = self.config
         steps = Steps.of(batch.mask)
-        inputs = agent_inputs(batch.obs, batch.actions, self.task.n_actions, c.agent_id)  # [B, T+1, N, in]
+        inputs = self.inputs.episodes(batch.obs, batch.actions)  # [B, T+1, N, in]
+        states = self.inputs.episode_states(batch.state)  # [B, T+1, S (+ time)]
         q_all = self.policy.unroll(inputs, batch.input_lengths)  # [B, T+1, N, A]
         actions = steps.rows(batch.actions, steps.taken_flat)  # [V, N]
         chosen = steps.rows(q_all, steps.taken).gather(-1, actions[..., None]).squeeze(-1)  # [V, N]
-        q_blocks = self.mixer(chosen, steps.rows(batch.state, steps.taken))  # [V, K]
+        q_blocks = self.mixer(chosen, steps.rows(states, steps.taken))  # [V, K]
         targets = steps.rows(self.targets(batch, steps, inputs, q_all.detach()), steps.taken_flat)
-        critic_loss = self.nets.step(block_td_loss(q_blocks, targets), "the TD loss")
+        critic_loss = self.nets.step(block_td_loss(q_blocks, targets, c.optimistic_weight), "the TD loss")
         self.nets.follow()
         return {"critic_loss": critic_loss, "q_mean": float(q_blocks.detach().mean())}
 
@@ -81,7 +82,8 @@ class ValueLearner:
         greedy = steps.rows(q_online, steps.reached).argmax(-1, keepdim=True)  # [R, N, 1]
         q_target = steps.rows(target["policy"].unroll(inputs, batch.input_lengths), steps.reached)
         q_next = q_target.gather(-1, greedy).squeeze(-1)  # [R, N]
-        values = steps.padded(target["mixer"](q_next, steps.rows(batch.state, steps.reached)))  # [B, T+1, K]
+        states = steps.rows(self.inputs.episode_states(batch.state), steps.reached)
+        values = steps.padded(target["mixer"](q_next, states))  # [B, T+1, K]
         return td_targets(batch, values, self.member, self.config)
 
     def modules(self) -> dict[str, torch.nn.Module]:

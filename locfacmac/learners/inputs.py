@@ -1,0 +1,101 @@
+"""What the per-agent networks read at each step, built one way for training and for acting.
+
+At step t an agent's recurrent net (actor or Q-network) reads its observation o_t, its
+own last action a_{t-1} one-hot (zeros at t = 0), optionally its one-hot id, and
+optionally time features of t; the critics read the same (FACMAC's ``obs_last_action``)
+and the block mixers read the global state with the same time features.  Time matters
+because every task here is time-limited: without a clock a critic's target is not a
+function of its inputs near the end of an episode, and a convention such as "wait, then
+arrive on step k" cannot be expressed.
+
+Time encodings (``TrainConfig.time_input``): ``none``; ``fraction``, t / episode_limit;
+``onehot``, the one-hot of t over 0..episode_limit; ``fraction_onehot``, both.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+TIME_INPUTS = ("none", "fraction", "onehot", "fraction_onehot")
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    obs_dim: int
+    n_agents: int
+    n_actions: int
+    episode_limit: int
+    agent_id: bool = False
+    time: str = "none"
+
+    def __post_init__(self) -> None:
+        if self.time not in TIME_INPUTS:
+            raise ValueError(f"time input must be one of {', '.join(TIME_INPUTS)}, got {self.time!r}")
+
+    @property
+    def time_dim(self) -> int:
+        fraction = 1 if self.time in ("fraction", "fraction_onehot") else 0
+        onehot = self.episode_limit + 1 if self.time in ("onehot", "fraction_onehot") else 0
+        return fraction + onehot
+
+    @property
+    def dim(self) -> int:
+        """Features per agent and step."""
+        return self.obs_dim + self.n_actions + (self.n_agents if self.agent_id else 0) + self.time_dim
+
+    def time_features(self, t: Tensor) -> Tensor:
+        """``t [...]`` integer steps -> ``[..., time_dim]`` (float32)."""
+        parts = []
+        if self.time in ("fraction", "fraction_onehot"):
+            parts.append((t.float() / max(self.episode_limit, 1))[..., None])
+        if self.time in ("onehot", "fraction_onehot"):
+            parts.append(F.one_hot(t.clamp(0, self.episode_limit), self.episode_limit + 1).float())
+        return torch.cat(parts, -1) if parts else t.new_zeros(*t.shape, 0, dtype=torch.float32)
+
+    def episodes(self, obs: Tensor, actions: Tensor) -> Tensor:
+        """Whole episodes from t = 0: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, dim]``."""
+        B, T1, N, _ = obs.shape
+        last = obs.new_zeros(B, T1, N, self.n_actions)  # [B, T+1, N, A]
+        last[:, 1:] = F.one_hot(actions, self.n_actions).to(obs.dtype)
+        parts = [obs, last]
+        if self.agent_id:
+            parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, T1, N, N))
+        if self.time_dim:
+            clock = self.time_features(torch.arange(T1, device=obs.device)).to(obs.dtype)  # [T+1, F]
+            parts.append(clock[None, :, None].expand(B, T1, N, self.time_dim))
+        return torch.cat(parts, -1)
+
+    def step(self, obs: Tensor, last_actions: Tensor | None, t: Tensor) -> Tensor:
+        """One step while acting: ``obs [B, N, D]``, ``t [B]`` each copy's step -> ``[B, N, dim]``."""
+        B, N, _ = obs.shape
+        last = (
+            obs.new_zeros(B, N, self.n_actions)
+            if last_actions is None
+            else F.one_hot(last_actions, self.n_actions).to(obs.dtype)
+        )
+        parts = [obs, last]
+        if self.agent_id:
+            parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, N, N))
+        if self.time_dim:
+            parts.append(self.time_features(t).to(obs.dtype)[:, None].expand(B, N, self.time_dim))
+        return torch.cat(parts, -1)
+
+    def observations(self, obs: Tensor) -> Tensor:
+        """Bare observations with the time features: ``[B, T+1, N, D]`` -> ``[B, T+1, N, D + time_dim]``."""
+        if not self.time_dim:
+            return obs
+        B, T1, N, _ = obs.shape
+        clock = self.time_features(torch.arange(T1, device=obs.device)).to(obs.dtype)
+        return torch.cat([obs, clock[None, :, None].expand(B, T1, N, self.time_dim)], -1)
+
+    def episode_states(self, state: Tensor) -> Tensor:
+        """The mixers' input over whole episodes: ``state [B, T+1, S]`` -> ``[B, T+1, S + time_dim]``."""
+        if not self.time_dim:
+            return state
+        B, T1, _ = state.shape
+        clock = self.time_features(torch.arange(T1, device=state.device)).to(state.dtype)
+        return torch.cat([state, clock[None].expand(B, T1, self.time_dim)], -1)
