@@ -29,7 +29,7 @@ from groundwork.errors import InvalidInput
 from groundwork.progress import progress_bar
 from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
-from locfacmac.envs import env_spec, make_env
+from locfacmac.envs import env_config, env_spec, make_env
 from locfacmac.learners import learner_kind
 from locfacmac.learners.common import Steps, apply_gradients, make_optimiser, soft_update
 from locfacmac.train_config import TrainConfig, check_device, resolve_train_config
@@ -131,6 +131,11 @@ class DiscoverConfig:
             raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         positive_int("discover", "epsilon_anneal_steps", self.epsilon_anneal_steps)
         check_device(self.device, "discover")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise InvalidInput(f"discover: seed must be an integer, got {self.seed!r}")
+        if not isinstance(self.env_args, dict):
+            raise InvalidInput(f"discover: env_args must be a mapping of env settings, got {self.env_args!r}")
+        env_config(self.env, **self.env_args)
 
 
 def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:

@@ -22,6 +22,8 @@ def config_from_overrides(cls: type[C], overrides: Mapping[str, Any], owner: str
 
     ``owner`` names the thing being configured in error messages (``"hallway"``).
     """
+    if not isinstance(overrides, Mapping):
+        raise InvalidInput(f"{owner}: expected a mapping of settings, got {overrides!r}")
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(overrides) - set(names))
     if unknown:

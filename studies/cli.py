@@ -570,6 +570,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         # do, and keep the interpreter from reporting the same error at its own flush.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
+    except MemoryError:
+        fail(
+            f"locfac {args.command}: not enough memory for what was asked (fewer copies, episodes or steps?)"
+        )
+    except RuntimeError as error:
+        if "can't allocate memory" not in str(error):
+            raise
+        # torch's allocator raises RuntimeError, not MemoryError
+        fail(
+            f"locfac {args.command}: not enough memory for what was asked (fewer copies, episodes or steps?)"
+        )
     except OSError as error:
         if error.filename is None:
             raise

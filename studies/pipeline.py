@@ -71,23 +71,13 @@ def prepare_study_dir(study: StudyConfig, out: Path) -> None:
 
 def discovery_step(study: StudyConfig, entry: EnvEntry, out: Path, show_progress: bool) -> Path:
     """``<env>/discovery``, run unless it is already complete."""
-    from depgraph.discovery import discover, discover_config
+    from depgraph.discovery import discover
     from depgraph.report import write_discovery
 
     where = out / entry.key / "discovery"
     if (where / "discovery.json").is_file():
         return where
-    d = study.discovery
-    config = discover_config(
-        {
-            "env": entry.name,
-            "env_args": dict(entry.args),
-            "steps": d.steps,
-            "num_envs": d.num_envs,
-            "seed": d.seed,
-            **d.set,
-        }
-    )
+    config = study.discovery.config_for(entry)
     env = make_env(entry.name, **entry.args)
     found = discover(config, show_progress=show_progress)
     write_discovery(where, config, found, env.true_graph(), groups=env.reward_groups)

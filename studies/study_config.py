@@ -22,6 +22,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
+from depgraph.discovery import DiscoverConfig, discover_config
 from groundwork.configs import config_from_overrides, positive_int
 from groundwork.errors import InvalidInput
 from groundwork.settings import read_yaml_mapping
@@ -29,6 +30,7 @@ from locfacmac.algorithms import ALGORITHMS, algorithm
 from locfacmac.envs import ENVS, env_config, make_env
 from locfacmac.partition_spec import resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
+from partitioning.proposers import PROPOSERS
 from partitioning.spec import NAMED_SPECS, PartitionSpec
 from studies.presets import PRESETS, preset_names
 
@@ -82,6 +84,15 @@ class DiscoverySettings:
                 positive_int("study discovery", key, getattr(self, key))
         if not isinstance(self.enabled, bool):
             raise InvalidInput(f"study discovery: enabled must be true or false, got {self.enabled!r}")
+        if not isinstance(self.set, dict):
+            raise InvalidInput(
+                f"study discovery: set must be a mapping of discover settings, got {self.set!r}"
+            )
+
+    def config_for(self, entry: EnvEntry) -> DiscoverConfig:
+        """The ``locfac discover`` settings of one env of the study."""
+        return discover_config({"env": entry.name, "env_args": dict(entry.args), "steps": self.steps,
+                                "num_envs": self.num_envs, "seed": self.seed, **self.set})  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -124,6 +135,11 @@ class PartitionSettings:
             if not (isinstance(value, tuple) or (key == "methods" and value is None)):
                 raise InvalidInput(f"study partitions: {key} must be a list, got {value!r}")
         _ = self.references  # parses every fixed reference now, not when the cells are planned
+        unknown = [m for m in self.methods or () if m not in PROPOSERS]
+        if unknown:
+            raise InvalidInput(
+                f"study partitions: unknown partition method {unknown[0]!r}; valid methods are {', '.join(PROPOSERS)}"
+            )
         if self.max_block_size is not None:
             positive_int("study partitions", "max_block_size", self.max_block_size)
         if self.graph not in GRAPHS:
@@ -139,6 +155,8 @@ class EvaluationSettings:
 
     def validate(self) -> None:
         positive_int("study evaluation", "episodes", self.episodes)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise InvalidInput(f"study evaluation: seed must be an integer, got {self.seed!r}")
 
 
 @dataclass(frozen=True)
@@ -155,6 +173,8 @@ class StudyConfig:
     evaluation: EvaluationSettings = EvaluationSettings()
 
     def validate(self) -> None:
+        if not is_label(self.name):
+            raise InvalidInput(f"study: name must be a label of letters, digits, - and _, got {self.name!r}")
         if not self.envs:
             raise InvalidInput("study: envs is empty; name at least one environment")
         for entry in self.envs:
@@ -185,6 +205,8 @@ class StudyConfig:
             env = make_env(entry.name, **entry.args)
             for _, spec in self.partitions.references:
                 resolve_partition(spec, env)
+            if self.discovery.enabled:
+                self.discovery.config_for(entry)
             for alg in self.algorithms:
                 resolve_train_config(
                     {
