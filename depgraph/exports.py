@@ -3,28 +3,29 @@
 Written (each atomically): ``xi.npy``; ``xi.csv`` and ``adjacency.csv`` (agent labels on
 both axes); ``graph.graphml``; ``graph.json`` (networkx node-link); ``edges.csv``
 (``source,target,weight``); ``edge_index.pt``, PyTorch-Geometric style: ``{"edge_index":
-LongTensor [2, 2E]`` with both directions of every edge, ``"edge_weight": [2E],
-"num_nodes": N}``.
+LongTensor [2, 2E]`` with both directions of every edge, coalesced, ``"edge_weight":
+float32 [2E], "num_nodes": N}``.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
 import networkx as nx
 import numpy as np
 import torch
 
+from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
 from partitioning import PartitionError
 from partitioning.graph_io import graph_from_adjacency, read_graph
 
 
 def agent_labels(n: int) -> list[str]:
-    return [f"agent_{i}" for i in range(n)]
+    """Agents are integers in every export, as in graph.graphml, graph.json and edges.csv."""
+    return [str(i) for i in range(n)]
 
 
 def labelled_csv(matrix: np.ndarray) -> str:
@@ -58,7 +59,7 @@ def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str,
         nx.write_graphml(graph, tmp)
     paths["graph.graphml"] = out / "graph.graphml"
     data = nx.node_link_data(graph, edges="edges")
-    paths["graph.json"] = write_text(out / "graph.json", json.dumps(data, indent=1))
+    paths["graph.json"] = write_text(out / "graph.json", jsonfile.dumps(data))
     rows = ["source,target,weight"] + [f"{u},{v},{w!r}" for u, v, w in sorted(graph.edges(data="weight"))]
     paths["edges.csv"] = write_text(out / "edges.csv", "\n".join(rows) + "\n")
     with atomic_path(out / "edge_index.pt") as tmp:
@@ -68,14 +69,17 @@ def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str,
 
 
 def edge_index(graph: nx.Graph) -> dict[str, object]:
-    """PyTorch-Geometric's layout: both directions of every undirected edge."""
-    edges = sorted((int(u), int(v), float(w)) for u, v, w in graph.edges(data="weight", default=1.0))
-    src = [u for u, v, _ in edges] + [v for u, v, _ in edges]
-    dst = [v for u, v, _ in edges] + [u for u, v, _ in edges]
-    weights = [w for *_, w in edges] * 2
+    """PyTorch Geometric's layout: both directions of every undirected edge, coalesced (sorted
+    by source, then target, each once) and float32 weights, as ``GCNConv`` and ``GraphConv``
+    expect beside float32 features."""
+    directed = sorted(
+        (a, b, w)
+        for u, v, w in graph.edges(data="weight", default=1.0)
+        for a, b in ((int(u), int(v)), (int(v), int(u)))
+    )
     return {
-        "edge_index": torch.tensor([src, dst], dtype=torch.long).view(2, -1),
-        "edge_weight": torch.tensor(weights, dtype=torch.float64),
+        "edge_index": torch.tensor([[a for a, _, _ in directed], [b for _, b, _ in directed]], dtype=torch.long).view(2, -1),
+        "edge_weight": torch.tensor([float(w) for *_, w in directed], dtype=torch.float32),
         "num_nodes": graph.number_of_nodes(),
     }
 

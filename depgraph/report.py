@@ -4,7 +4,6 @@ heatmap, the graph drawing and ``discovery.json`` (settings, threshold, recovery
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +14,7 @@ from matplotlib.patches import Rectangle
 from depgraph.discovery import DiscoverConfig, Discovery
 from depgraph.exports import write_exports, write_npy
 from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
+from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import new_figure
 from locfacmac.envs.tour import draw_graph
@@ -94,5 +94,5 @@ def write_discovery(
         "env_steps": found.env_steps,
         "recovery": recovery(sym, graph, truth),
     }
-    write_text(out / "discovery.json", json.dumps(summary, indent=1, allow_nan=True))
+    write_text(out / "discovery.json", jsonfile.dumps(summary))
     return summary

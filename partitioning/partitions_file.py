@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from groundwork import jsonfile
 from groundwork.files import write_text
 from partitioning.errors import PartitionError
 from partitioning.partition import Partition
@@ -21,7 +22,7 @@ FILE = "partitions.json"
 def write_partitions_file(path: str | Path, candidates: Sequence[Any], *, n_agents: int, kappa: int) -> Path:
     """Write ``candidates`` (best first, each with ``to_dict()``) to ``path`` atomically."""
     payload = {"n_agents": int(n_agents), "kappa": kappa, "candidates": [c.to_dict() for c in candidates]}
-    return write_text(path, json.dumps(payload, indent=1))
+    return write_text(path, jsonfile.dumps(payload))
 
 
 def read_partitions(path: str | Path) -> list[Partition]:

@@ -23,6 +23,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from groundwork import jsonfile
 from groundwork.errors import InvalidInput
 from groundwork.files import write_text
 from studies.cell_run import RESULT, pack_dir, read_result, run_cell, unpack_dir
@@ -118,7 +119,7 @@ def stop_workers(procs: Sequence[subprocess.Popen], grace_s: float = 5.0) -> Non
 
 def record_failure(cell_dir: Path, error: str) -> dict[str, Any]:
     result = {"status": "failed", "error": error}
-    write_text(cell_dir / RESULT, json.dumps(result, indent=1))
+    write_text(cell_dir / RESULT, jsonfile.dumps(result))
     return result
 
 
@@ -220,7 +221,7 @@ def run_ray(
                 if files is not None:
                     unpack_dir(files, study_dir / cell.path)
                 result = {**result, "node": node, "attempts": attempts[cell.path]}
-                write_text(study_dir / cell.path / RESULT, json.dumps(result, indent=1, allow_nan=True))
+                write_text(study_dir / cell.path / RESULT, jsonfile.dumps(result))
                 yield cell, result
             if on_tick is not None:
                 on_tick()

@@ -17,6 +17,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
 
 RESULT = "result.json"
@@ -68,7 +69,7 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
             "traceback": traceback.format_exc(limit=6),
         }
     result["wall_s"] = time.perf_counter() - started
-    write_text(out / RESULT, json.dumps(result, indent=1, allow_nan=True))
+    write_text(out / RESULT, jsonfile.dumps(result))
     return result
 
 

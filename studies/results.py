@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from groundwork import jsonfile
 from groundwork.files import write_text
 from groundwork.tables import format_value, read_rows
 from studies.cell_run import read_result
@@ -318,5 +319,5 @@ def write_results(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> l
     write_text(out / "aggregates.csv", csv_text(table, AGGREGATE_COLUMNS))
     found = [c for env in dict.fromkeys(r["env"] for r in rows) for c in comparisons(rows, table, env)]
     write_text(out / "comparisons.csv", csv_text(found, COMPARISON_COLUMNS))
-    write_text(out / "marl_eval.json", json.dumps(marl_eval(out, cells, rows), indent=1))
+    write_text(out / "marl_eval.json", jsonfile.dumps(marl_eval(out, cells, rows)))
     return table

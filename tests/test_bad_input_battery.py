@@ -140,7 +140,10 @@ CASES = [
     ([*S, "--preset", "quick", "--workers", "0"], "--workers must be positive"),
     ([*S, "--preset", "quick", "--set", "discovery.set=5"], "study discovery: set must be a mapping"),
     ([*S, "--preset", "quick", "--set", 'discovery.set={"bogus": 1}'], "discover: unknown setting 'bogus'"),
-    ([*S, "--preset", "quick", "--set", 'partitions.methods=["kmeans"]'], "unknown partition method 'kmeans'"),
+    (
+        [*S, "--preset", "quick", "--set", 'partitions.methods=["kmeans"]'],
+        "unknown partition method 'kmeans'",
+    ),
     ([*S, "--preset", "quick", "--set", 'evaluation.seed="a"'], "evaluation: seed must be an integer"),
     ([*S, "--preset", "quick", "--set", "name=5"], "study: name must be a label"),
     (["envs", "step", "--env", "bcn", "--num-envs", "100000000000"], "not enough memory for what was asked"),

@@ -6,7 +6,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from depgraph.exports import load_graph, write_exports
+from depgraph.exports import edge_index, labelled_csv, load_graph, write_exports
 from depgraph.graph import Threshold, check_xi, recovery, symmetrise, threshold_graph
 from partitioning import PartitionError
 
@@ -117,8 +117,37 @@ def test_every_export_reads_back_to_the_same_graph(tmp_path):
     for name in ("graph.graphml", "graph.json", "edges.csv", "adjacency.csv", "edge_index.pt"):
         back = load_graph(paths[name], 6)
         assert edges(back) == edges(graph), name
-        assert all(back[u][v]["weight"] == graph[u][v]["weight"] for u, v in graph.edges), name
+        exact = name != "edge_index.pt"  # float32 there, as PyTorch Geometric wants
+        assert all(
+            back[u][v]["weight"] == (graph[u][v]["weight"] if exact else pytest.approx(graph[u][v]["weight"], 1e-6))
+            for u, v in graph.edges
+        ), name
     xi_back = load_graph(paths["xi.csv"], 6)  # a labelled matrix reads as the complete weighted graph
     assert xi_back[0][1]["weight"] == max(xi[0, 1], xi[1, 0])
     with pytest.raises(PartitionError, match="graph nodes must be the agents 0..6"):
         load_graph(paths["edge_index.pt"], 7)
+
+
+def test_edge_index_is_coalesced_float32_and_feeds_pytorch_geometric():
+    import torch
+
+    graph = nx.Graph()
+    graph.add_nodes_from(range(5))
+    graph.add_weighted_edges_from([(3, 1, 0.5), (0, 4, 2.0), (1, 0, 1.5)])
+    data = edge_index(graph)
+    index, weight = data["edge_index"], data["edge_weight"]
+    assert weight.dtype == torch.float32 and index.dtype == torch.long
+    pairs = list(zip(index[0].tolist(), index[1].tolist()))
+    assert pairs == sorted(set(pairs)) and len(pairs) == 6  # both directions, sorted, each once
+    assert dict(zip(pairs, weight.tolist()))[(4, 0)] == 2.0
+    adjacency = labelled_csv(np.eye(2)).splitlines()  # integer agents, as in every other export
+    assert adjacency[0] == ",0,1" and adjacency[1].startswith("0,")
+    geometric = pytest.importorskip("torch_geometric")  # the test extra installs it
+    from torch_geometric.nn import GCNConv, GraphConv
+
+    x = torch.randn(5, 3)
+    graph_data = geometric.data.Data(x=x, edge_index=index, edge_weight=weight)
+    assert graph_data.is_coalesced()
+    for layer in (GCNConv(3, 4), GraphConv(3, 4)):
+        out = layer(x, index, weight)
+        assert out.shape == (5, 4) and out.dtype == torch.float32

@@ -83,3 +83,32 @@ def test_bad_rollout_settings_fail_before_any_work(tmp_path, capsys, extra, mess
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and message in err
     assert len(err.splitlines()) == 1 and not (tmp_path / "d").exists()
+
+
+def test_discovery_json_is_strict_json_when_a_recovery_score_is_undefined(tmp_path):
+    import json
+
+    from studies.cli import main
+
+    args = ["--env-arg", "groups=[[0],[1],[2]]", "--env-arg", "chain_length=2"]  # no edges: AUC undefined
+    main(
+        [
+            "discover",
+            "--env",
+            "hallway",
+            *args,
+            "--mode",
+            "rollout",
+            "--set",
+            "rollout_states=8",
+            "--quiet",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+
+    def refuse(token):
+        raise AssertionError(f"{token} is not JSON")
+
+    summary = json.loads((tmp_path / "discovery.json").read_text(), parse_constant=refuse)
+    assert summary["recovery"]["roc_auc"] is None
