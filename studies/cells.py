@@ -1,7 +1,8 @@
-"""The study grid: every (env, algorithm, partition, kappa, seed) cell and its train config.
+"""The study grid: every (env, algorithm, partition, kappa, setting, seed) cell and its train config.
 
 Each cell is one ``locfac train`` run in its own directory
-``<env>/<alg>/<partition>/kappa<k>/seed<s>``.  Its partition and dependency graph are
+``<env>/<alg>/<partition>/kappa<k>/[<setting>/]seed<s>`` (the setting only when it is not
+the default one).  Its partition and dependency graph are
 written inline in its config (JSON), so a cell runs the same wherever it runs.
 Baselines whose algorithm fixes the partition (facmac, qmix: one block; iql:
 singletons) get one cell per seed, not one per partition and kappa.  Partitions found
@@ -22,7 +23,7 @@ from locfacmac.partition_spec import resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
 from partitioning import Partition
 from partitioning.spec import GraphSpec, PartitionSpec
-from studies.study_config import EnvEntry, StudyConfig
+from studies.study_config import DEFAULT_SETTING, EnvEntry, StudyConfig
 
 
 @dataclass(frozen=True)
@@ -36,17 +37,21 @@ class Cell:
     mixer_cost: int  # sum over blocks of |N_kappa(J)|
     largest_neighbourhood: int
     config: TrainConfig
+    setting: str = DEFAULT_SETTING  # the study's named train overrides this cell ran with
 
     @property
     def path(self) -> str:
-        return f"{self.env}/{self.alg}/{self.partition}/kappa{self.kappa}/seed{self.seed}"
+        setting = "" if self.setting == DEFAULT_SETTING else f"{self.setting}/"
+        return f"{self.env}/{self.alg}/{self.partition}/kappa{self.kappa}/{setting}seed{self.seed}"
 
     @property
     def variant(self) -> str:
-        """The name of what is compared across seeds: ``locfacmac[top0=groups]``, ``facmac``."""
-        if ALGORITHMS[self.alg].partition is not None:
-            return self.alg
-        return f"{self.alg}[{self.partition}" + (f", kappa {self.kappa}]" if self.kappa != 1 else "]")
+        """The name of what is compared across seeds: ``locfacmac[top0=groups]``, ``facmac``,
+        ``qmix +paper`` (a setting other than the default)."""
+        name = self.alg
+        if ALGORITHMS[self.alg].partition is None:
+            name += f"[{self.partition}" + (f", kappa {self.kappa}]" if self.kappa != 1 else "]")
+        return name if self.setting == DEFAULT_SETTING else f"{name} +{self.setting}"
 
 
 def labelled_partitions(named: list[tuple[str, Partition]]) -> list[tuple[str, Partition]]:
@@ -78,10 +83,13 @@ def env_cells(
         for label, partition in options:
             for kappa in kappas:
                 hoods = partition.neighbourhoods(hop_graph, kappa)
-                for seed in study.seeds:
+                for (setting, chosen), seed in (
+                    (s, seed) for s in study.settings.items() for seed in study.seeds
+                ):
                     overrides: dict[str, Any] = {
                         **study.train,
                         **entry.train,
+                        **chosen,
                         "env": entry.name,
                         "env_args": dict(entry.args),
                         "alg": alg,
@@ -102,6 +110,7 @@ def env_cells(
                             sum(len(h) for h in hoods),
                             max(len(h) for h in hoods),
                             resolve_train_config(overrides),
+                            setting,
                         )
                     )
     return cells

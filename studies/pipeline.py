@@ -224,7 +224,7 @@ def cells_table(cells: list[Cell]) -> str:
 
     buffer = StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["path", "env", "alg", "partition", "kappa", "seed", "steps", "blocks"])
+    writer.writerow(["path", "env", "alg", "partition", "kappa", "setting", "seed", "steps", "blocks"])
     for c in cells:
         writer.writerow(
             [
@@ -233,6 +233,7 @@ def cells_table(cells: list[Cell]) -> str:
                 c.alg,
                 c.partition,
                 c.kappa,
+                c.setting,
                 c.seed,
                 c.config.steps,
                 json.dumps([list(b) for b in c.blocks]),

@@ -10,6 +10,7 @@ kappa, seed).  Every field has a default; YAML (``--config`` or a preset in
 ``partitions``  the ``top`` N candidates of ``locfac partition`` plus ``fixed`` references
 ``algorithms``  any of the registry's names; baselines with a fixed partition get one cell
 ``kappas``, ``seeds``, ``steps``, ``train`` (TrainConfig overrides for every cell)
+``settings``    named sets of TrainConfig overrides, one more dimension of the grid
 ``evaluation``  greedy episodes for each cell's final return
 """
 
@@ -43,6 +44,7 @@ SECTIONS = (
     "train",
 )  # the mappings ``--set SECTION.FIELD`` reaches into
 GRAPHS = ("discovered", "true")
+DEFAULT_SETTING = "default"  # the setting whose cells keep the plain path and variant name
 
 
 @dataclass(frozen=True)
@@ -170,6 +172,9 @@ class StudyConfig:
     seeds: tuple[int, ...] = (0, 1, 2)
     steps: int = 200_000
     train: dict[str, Any] = field(default_factory=lambda: {"threads": 1})
+    # named sets of TrainConfig overrides, each a dimension of the grid: every cell runs once
+    # per setting (an ablation of learner options, or {paper: {profile: paper}} beside the defaults)
+    settings: dict[str, dict[str, Any]] = field(default_factory=lambda: {DEFAULT_SETTING: {}})
     evaluation: EvaluationSettings = EvaluationSettings()
 
     def validate(self) -> None:
@@ -199,6 +204,14 @@ class StudyConfig:
             raise InvalidInput(f"study: kappas must be integers >= 0, got {list(self.kappas)}")
         positive_int("study", "steps", self.steps)
         check_train_overrides(self.train, "study")
+        if not isinstance(self.settings, dict) or not self.settings:
+            raise InvalidInput(
+                f"study: settings must be a non-empty mapping of label -> train overrides, got {self.settings!r}"
+            )
+        for label, overrides in self.settings.items():
+            if not is_label(label):
+                raise InvalidInput(f"study settings: label {label!r}: use letters, digits, - and _ only")
+            check_train_overrides(overrides, f"study setting {label}")
         # every cell's training settings and fixed partitions, checked now rather than after
         # discovery has run
         for entry in self.envs:
@@ -207,11 +220,12 @@ class StudyConfig:
                 resolve_partition(spec, env)
             if self.discovery.enabled:
                 self.discovery.config_for(entry)
-            for alg in self.algorithms:
+            for alg, overrides in ((a, o) for a in self.algorithms for o in self.settings.values()):
                 resolve_train_config(
                     {
                         **self.train,
                         **entry.train,
+                        **overrides,
                         "env": entry.name,
                         "env_args": dict(entry.args),
                         "alg": alg,

@@ -119,7 +119,8 @@ def test_every_export_reads_back_to_the_same_graph(tmp_path):
         assert edges(back) == edges(graph), name
         exact = name != "edge_index.pt"  # float32 there, as PyTorch Geometric wants
         assert all(
-            back[u][v]["weight"] == (graph[u][v]["weight"] if exact else pytest.approx(graph[u][v]["weight"], 1e-6))
+            back[u][v]["weight"]
+            == (graph[u][v]["weight"] if exact else pytest.approx(graph[u][v]["weight"], 1e-6))
             for u, v in graph.edges
         ), name
     xi_back = load_graph(paths["xi.csv"], 6)  # a labelled matrix reads as the complete weighted graph

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from groundwork.errors import InvalidInput
 from locfacmac.envs import make_env
 from partitioning import Partition
 from partitioning.spec import PartitionSpec
@@ -108,3 +109,29 @@ def test_a_partitions_json_candidate_is_a_fixed_reference_too(tmp_path):
     cells = env_cells(study, entry, make_env(entry.name, **entry.args), [], None)
     assert len(cells) == 1 and cells[0].blocks == ((0,), (1, 2, 3))
     assert cells[0].partition == "partitions-1=named"
+
+
+def test_settings_are_a_dimension_of_the_grid_with_their_own_paths_and_variants():
+    study = study_from_mapping(
+        {
+            "envs": [{"name": "hallway", "args": {"groups": [[0, 1], [2, 3]]}}],
+            "algorithms": ["locfacmac", "qmix"],
+            "seeds": [0, 1],
+            "partitions": {"top": 0, "fixed": ["groups"]},
+            "discovery": {"enabled": False},
+            "settings": {"default": {}, "paper": {"num_envs": 2}},
+        }
+    )
+    entry = study.envs[0]
+    cells = env_cells(study, entry, make_env(entry.name, **entry.args), [], None)
+    assert len(cells) == 2 * 2 * 2  # algorithms x settings x seeds
+    paper = [c for c in cells if c.setting == "paper"]
+    assert {c.config.num_envs for c in paper} == {2} and {
+        c.config.num_envs for c in cells if c not in paper
+    } == {8}
+    assert {c.variant for c in paper} == {"locfacmac[groups] +paper", "qmix +paper"}
+    assert all("/paper/seed" in c.path for c in paper) and all(
+        "/kappa1/seed" in c.path for c in cells if c not in paper
+    )
+    with pytest.raises(InvalidInput, match="study setting paper: train.env is set per cell"):
+        study_from_mapping({"settings": {"paper": {"env": "bcn"}}})
