@@ -78,7 +78,9 @@ def edge_index(graph: nx.Graph) -> dict[str, object]:
         for a, b in ((int(u), int(v)), (int(v), int(u)))
     )
     return {
-        "edge_index": torch.tensor([[a for a, _, _ in directed], [b for _, b, _ in directed]], dtype=torch.long).view(2, -1),
+        "edge_index": torch.tensor(
+            [[a for a, _, _ in directed], [b for _, b, _ in directed]], dtype=torch.long
+        ).view(2, -1),
         "edge_weight": torch.tensor([float(w) for *_, w in directed], dtype=torch.float32),
         "num_nodes": graph.number_of_nodes(),
     }

@@ -11,6 +11,7 @@ def row(alg, partition, seed, final, n_blocks):
         "partition": partition,
         "variant": alg if partition == "single" else f"{alg}[{partition}]",
         "kappa": 1,
+        "setting": "default",
         "seed": seed,
         "status": "done",
         "final_return": final,
@@ -19,6 +20,9 @@ def row(alg, partition, seed, final, n_blocks):
         "auc": final,
         "steps_to_90": float("nan"),
         "wall_s": 1.0,
+        "final_fraction_of_reference": float("nan"),
+        "wall_s_to_50_reference": float("nan"),
+        "wall_s_to_90_reference": float("nan"),
     }
 
 
