@@ -163,6 +163,9 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
             "env": config.env,
             "env_args": config.env_args,
             "alg": "iql",
+            # the learners discovery measured its settings with (DISCOVER_DEFAULTS): the tuned
+            # profile's changes were chosen for returns, not for the xi estimates
+            "profile": "paper",
             "seed": seed,
             "num_envs": config.num_envs,
             "batch_size": config.batch_size,

@@ -11,7 +11,7 @@ import torch
 from torch import Tensor
 
 from locfacmac.learners.inputs import InputSpec
-from locfacmac.networks import RecurrentAgents
+from locfacmac.networks import AgentNet
 
 
 def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> float:
@@ -36,7 +36,7 @@ class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
     step of its episode (episodes start together at :meth:`reset`)."""
 
-    def __init__(self, net: RecurrentAgents, inputs: InputSpec) -> None:
+    def __init__(self, net: AgentNet, inputs: InputSpec) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None

@@ -7,7 +7,7 @@ happened, so a sampled batch is a handful of tensor slices (no per-episode Pytho
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
@@ -25,6 +25,13 @@ class EpisodeBatch:
     rewards: Tensor  # [B, T, N] local rewards
     terminated: Tensor  # [B, T] 1.0 on the step the episode terminated
     mask: Tensor  # [B, T] 1.0 on steps that belong to the episode
+    # Pieces of episodes (``EpisodeBuffer.sample_chunks``) also carry where each piece
+    # starts in its episode, the action taken just before it (-1 at an episode's start:
+    # the "last action" input of its first step), and the steps the losses count (those
+    # after the burn-in).  Whole episodes leave them None: start 0, no action, every step.
+    start: Tensor | None = None  # [B] int64
+    prev_action: Tensor | None = None  # [B, N] int64
+    loss_mask: Tensor | None = None  # [B, T]
 
     @property
     def size(self) -> int:
@@ -47,6 +54,9 @@ class EpisodeBatch:
             self.terminated[:, :T],
             self.mask[:, :T],
         )
+
+
+STORED = ("obs", "state", "actions", "rewards", "terminated", "mask")  # what the buffer keeps per episode
 
 
 Act = Callable[[Tensor, Tensor, int], Tensor]
@@ -133,8 +143,8 @@ class EpisodeBuffer:
         k = episodes.size
         arange = torch.arange(k, device=self.device)
         slots = (self.cursor + arange) % self.capacity if not self.reserve else self._replaced(k)
-        for f in fields(EpisodeBatch):
-            getattr(self.storage, f.name)[slots] = getattr(episodes, f.name)
+        for name in STORED:
+            getattr(self.storage, name)[slots] = getattr(episodes, name)
         if self.reserve:
             self.age[slots] = self.inserted + arange
             self.rewarding[slots] = episodes.rewards.flatten(1).ne(0).any(1)
@@ -167,6 +177,50 @@ class EpisodeBuffer:
         T = max(int(self.storage.mask.index_select(0, slots).sum(1).max()), 1)
         return self._slice(slots, T)
 
+    def sample_chunks(
+        self, batch_size: int, length: int, burn_in: int, generator: torch.Generator
+    ) -> EpisodeBatch:
+        """``batch_size`` pieces of ``length`` learning steps (plus up to ``burn_in`` steps
+        before them, on which the recurrent nets only warm up), drawn with replacement so
+        that every stored step is equally likely to be learned from: an episode of ``n``
+        steps is picked with weight ``n + length - 1`` and its learning window starts
+        uniformly in ``[-(length - 1), n - 1]``, clipped to the episode."""
+        if self.count == 0:
+            raise ValueError("cannot sample from an empty buffer")
+        s = self.storage
+        T = s.mask.shape[1]
+        # drawn where the generator lives, so a seed gives the same pieces on any device
+        lengths = s.mask[: self.count].sum(1).long().to(generator.device)  # [n]
+        weights = (lengths + length - 1).double()
+        episodes = torch.multinomial(weights, batch_size, replacement=True, generator=generator)
+        n = lengths[episodes]
+        u = torch.rand(batch_size, generator=generator, dtype=torch.float64, device=generator.device)
+        start = (u * (n + length - 1)).long().clamp(max=n + length - 2) - (length - 1)  # [B]
+        episodes, n, start = episodes.to(self.device), n.to(self.device), start.to(self.device)
+        end = (start + length).clamp(max=n)  # exclusive
+        learn_from = start.clamp(min=0)
+        first = (learn_from - burn_in).clamp(min=0)
+        L = length + burn_in
+        idx = first[:, None] + torch.arange(L + 1, device=self.device)[None, :]  # [B, L+1]
+        e = episodes[:, None]
+        obs_idx = idx.clamp(max=T)
+        act_idx = idx[:, :L].clamp(max=T - 1)
+        mask = (idx[:, :L] < end[:, None]).float()
+        loss_mask = mask * (idx[:, :L] >= learn_from[:, None]).float()
+        prev = s.actions[episodes, (first - 1).clamp(min=0)]  # [B, N]
+        prev = torch.where((first > 0)[:, None], prev, torch.full_like(prev, -1))
+        return EpisodeBatch(
+            obs=s.obs[e, obs_idx],
+            state=s.state[e, obs_idx],
+            actions=s.actions[e, act_idx] * mask.long()[..., None],
+            rewards=s.rewards[e, act_idx] * mask[..., None],
+            terminated=s.terminated[e, act_idx] * mask,
+            mask=mask,
+            start=first,
+            prev_action=prev,
+            loss_mask=loss_mask,
+        )
+
     def _slice(self, slots: Tensor, T: int) -> EpisodeBatch:
         """Episodes ``slots`` cut to ``T`` steps; slicing time first copies only what is kept."""
         s = self.storage
@@ -196,8 +250,8 @@ class EpisodeBuffer:
         n, s = saved["count"], self.storage
         lengths = saved["lengths"].to(self.device)
         observed, acted = self._rows(lengths)
-        for f in fields(EpisodeBatch):
-            getattr(s, f.name)[:n] = 0
+        for name in STORED:
+            getattr(s, name)[:n] = 0
         for name, value in saved["data"].items():
             rows = observed if name in ("obs", "state") else acted
             target = getattr(s, name)[:n]

@@ -99,8 +99,8 @@ class RecurrentAgents(nn.Module):
         h = self.cell(torch.relu(self.encode(inputs)), h)
         return self.head(h), h
 
-    def unroll(self, inputs: Tensor, lengths: Tensor | None = None) -> Tensor:
-        """Whole episodes from the zero state: ``inputs [B, T, N, input_dim] -> [B, T, N, A]``.
+    def unroll(self, inputs: Tensor, lengths: Tensor | None = None, h0: Tensor | None = None) -> Tensor:
+        """Whole episodes from the zero state (or from ``h0 [B, N, H]``): ``inputs [B, T, N, input_dim] -> [B, T, N, A]``.
 
         With ``lengths [B]``, episode b has ``lengths[b]`` steps; later outputs are 0 and
         cost nothing.  Episodes are sorted by length so the ones still running at step t
@@ -125,7 +125,7 @@ class RecurrentAgents(nn.Module):
         x = inputs.index_select(0, order).permute(2, 1, 0, 3).reshape(N, T * B, -1)  # [N, T*B, in]
         x = x.index_select(1, slots)  # [N, V, in]: only the steps that exist
         gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped(x)))  # [N, V, 3H]
-        h = x.new_zeros(N, B, self.hidden)
+        h = x.new_zeros(N, B, self.hidden) if h0 is None else h0.index_select(0, order).transpose(0, 1)
         hidden = []
         for gi, n in zip(gates.split(counts, 1), counts):
             h = h[:, :n]
@@ -164,3 +164,65 @@ class AgentCritics(nn.Module):
         x = torch.relu(self.layers[0].grouped(x))  # [N, M, H], agent-major
         x = torch.relu(self.layers[1].grouped(x))
         return self.layers[2].grouped(x).squeeze(-1).transpose(0, 1).reshape(*lead, N)
+
+
+class FeedForwardAgents(nn.Module):
+    """Linear -> ReLU -> Linear -> ReLU -> Linear for every agent (no recurrence): a drop-in
+    for :class:`RecurrentAgents` where an agent's observation (and last action) is all it
+    needs.  Same interface; the "hidden state" is an empty ``[B, N, 0]`` tensor, and
+    ``unroll`` is one batched call over all steps (no sequential loop).
+    """
+
+    def __init__(
+        self, n_agents: int, input_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+    ) -> None:
+        super().__init__()
+        groups = 1 if share else n_agents
+        self.n_agents, self.hidden = n_agents, 0
+        self.encode = GroupedLinear(groups, input_dim, hidden)
+        self.middle = GroupedLinear(groups, hidden, hidden)
+        self.head = GroupedLinear(groups, hidden, n_actions)
+
+    def initial_state(self, batch: int) -> Tensor:
+        return torch.zeros(batch, self.n_agents, 0, device=self.head.weight.device)
+
+    def forward(self, inputs: Tensor, h: Tensor) -> tuple[Tensor, Tensor]:
+        """One time step: ``inputs [B, N, input_dim]`` -> ``(out [B, N, A], h)``."""
+        return self.head(torch.relu(self.middle(torch.relu(self.encode(inputs))))), h
+
+    def rows(self, x: Tensor) -> Tensor:
+        """``x [R, N, in] -> [R, N, A]``, agent-major batched products."""
+        x = x.transpose(0, 1)  # [N, R, in]
+        x = torch.relu(self.encode.grouped(x))
+        x = torch.relu(self.middle.grouped(x))
+        return self.head.grouped(x).transpose(0, 1)
+
+    def unroll(self, inputs: Tensor, lengths: Tensor | None = None, h0: Tensor | None = None) -> Tensor:
+        B, T, N, D = inputs.shape
+        return self.rows(inputs.reshape(B * T, N, D)).view(B, T, N, -1)
+
+
+AgentNet = RecurrentAgents | FeedForwardAgents  # what acts: an actor or a Q-network per agent
+
+
+def agent_rows(
+    net: AgentNet, inputs: Tensor, lengths: Tensor, rows: Tensor, h0: Tensor | None = None
+) -> Tensor:
+    """The per-agent net's outputs at flat ``rows`` of the ``[B, T, ...]`` layout of ``inputs``:
+    a recurrent net unrolls whole sequences and then picks the rows; a feed-forward net only
+    evaluates the rows asked for."""
+    if isinstance(net, FeedForwardAgents):
+        return net.rows(inputs.reshape(-1, *inputs.shape[2:]).index_select(0, rows))
+    out = net.unroll(inputs, lengths, h0) if h0 is not None else net.unroll(inputs, lengths)
+    return out.reshape(-1, *out.shape[2:]).index_select(0, rows)
+
+
+def make_agents(
+    kind: str, n_agents: int, input_dim: int, n_actions: int, hidden: int, share: bool
+) -> AgentNet:
+    """The per-agent net of ``kind``: "gru" (the paper's) or "mlp" (feed-forward)."""
+    if kind == "gru":
+        return RecurrentAgents(n_agents, input_dim, n_actions, hidden, share)
+    if kind == "mlp":
+        return FeedForwardAgents(n_agents, input_dim, n_actions, hidden, share)
+    raise ValueError(f"agent_net must be gru or mlp, got {kind!r}")

@@ -8,9 +8,12 @@
 3. the environment's ``train_defaults`` (the paper's per-env column: epsilon anneal time,
    batch size, critic/mixer learning rate; ``locfacmac.envs.registry``);
 4. the learner's ``train_defaults`` (``locfacmac.learners.LEARNERS``: the soft target rate);
-5. the algorithm's fixed partition and kappa (``locfacmac.algorithms``), else kappa 1 and
+5. in the ``tuned`` profile (the default) only: :data:`TUNED_DEFAULTS`, then the learner's
+   and the env's ``tuned_defaults``: what measured best for the time to a return
+   (BENCHMARKS.md, "Learning").  ``profile=paper`` stops at layer 4, the paper's table;
+6. the algorithm's fixed partition and kappa (``locfacmac.algorithms``), else kappa 1 and
    the partition ``groups`` where the env has reward groups, ``singletons`` otherwise;
-6. the user's overrides (``--config``, the options, ``--set``).
+7. the user's overrides (``--config``, the options, ``--set``).
 
 The partition and the graph are parsed into typed specs there too, so a
 :class:`TrainConfig` always holds concrete values: no field is ``None`` or a sentinel
@@ -43,6 +46,12 @@ FALLBACK_ENV_DEFAULTS: dict[str, Any] = {
     "critic_lr": 0.0005,
 }
 OPTIMISERS = ("adam", "rmsprop")
+PROFILES = ("tuned", "paper")
+# The tuned profile's settings for every env and learner (BENCHMARKS.md, "Learning"):
+# the time in every net's inputs, because the tasks are time-limited (without it a critic's
+# target is not a function of its inputs, and a waiting convention cannot be expressed).
+# What else paid off differed by task, so it lies in the envs' and learners' tuned_defaults.
+TUNED_DEFAULTS: dict[str, Any] = {"time_input": "fraction_onehot"}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -53,6 +62,8 @@ class TrainConfig:
     env: str
     env_args: dict[str, Any] = field(default_factory=dict)
     alg: str = "locfacmac"
+    # which defaults lie beneath the user's settings: "tuned" or "paper" (the module docstring)
+    profile: str = "tuned"
     partition: PartitionSpec
     graph: GraphSpec = GraphSpec()  # the graph kappa hops are counted on; default the env's true graph
     kappa: int  # hop radius of the block neighbourhoods
@@ -80,6 +91,16 @@ class TrainConfig:
     grad_norm_clip: float = 10.0
     buffer_episodes: int = 5000
     updates_per_iteration: int = 1
+    # 0: learn from whole episodes (the paper).  L > 0: learn from batch_size pieces of L
+    # steps (R2D2-style), each with up to burn_in earlier steps that only warm up the GRU
+    chunk_len: int = 0
+    # > 0: updates per 1000 env steps (a fixed replay ratio, so short early episodes get
+    # few updates); 0: updates_per_iteration after every iteration (the paper's loop)
+    updates_per_kstep: float = 0.0
+    burn_in: int = 0
+    learn_start_episodes: int = (
+        0  # episodes held before updates begin; 0: batch_size (whole episodes) / num_envs (pieces)
+    )
 
     hidden: int = 64  # actor / agent Q-net GRU width
     critic_hidden: int = 64
@@ -96,6 +117,7 @@ class TrainConfig:
     # Weighted QMIX's optimistic weighting: TD errors where the target is below the
     # estimate weigh this much (1: the plain TD loss); both learners
     optimistic_weight: float = 1.0
+    agent_net: str = "gru"  # per-agent actor / Q-net: "gru" (the paper's) or "mlp" (feed-forward)
     gumbel_temperature: float = 1.0
     actor_logit_reg: float = 0.001  # FACMAC's penalty on the actor's squared logits
 
@@ -106,6 +128,8 @@ class TrainConfig:
     def validate(self) -> None:
         name = "train"
         spec = algorithm(self.alg)
+        if self.profile not in PROFILES:
+            raise InvalidInput(f"{name}: profile must be one of {', '.join(PROFILES)}, got {self.profile!r}")
         if not isinstance(self.env_args, dict):
             raise InvalidInput(f"{name}: env_args must be a mapping of env settings, got {self.env_args!r}")
         env_config(self.env, **self.env_args)
@@ -139,6 +163,13 @@ class TrainConfig:
             "batch_size",
         ):
             positive_int(name, key, getattr(self, key))
+        for key in ("chunk_len", "burn_in", "learn_start_episodes"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidInput(f"{name}: {key} must be a non-negative integer, got {value!r}")
+        if self.burn_in and not self.chunk_len:
+            raise InvalidInput(f"{name}: burn_in warms up pieces of episodes; it needs chunk_len above 0")
+        nonnegative_float(name, "updates_per_kstep", self.updates_per_kstep)
         for key in ("actor_lr", "critic_lr", "grad_norm_clip", "gumbel_temperature"):
             positive_float(name, key, getattr(self, key))
         nonnegative_float(name, "actor_logit_reg", self.actor_logit_reg)
@@ -148,6 +179,8 @@ class TrainConfig:
                 raise InvalidInput(f"{name}: {key} must be a number in [0, 1], got {value!r}")
         if self.target_update_rate == 0:
             raise InvalidInput(f"{name}: target_update_rate must be above 0, or the targets never move")
+        if self.agent_net not in ("gru", "mlp"):
+            raise InvalidInput(f"{name}: agent_net must be gru or mlp, got {self.agent_net!r}")
         if self.optimiser not in OPTIMISERS:
             raise InvalidInput(
                 f"{name}: optimiser must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}"
@@ -213,10 +246,16 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
     env_args = given.get("env_args", {})
     if not isinstance(env_args, dict):
         raise InvalidInput(f"train: env_args must be a mapping of env settings, got {env_args!r}")
+    profile = given.get("profile", "tuned")
+    if profile not in PROFILES:
+        raise InvalidInput(f"train: profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    env, learner = env_spec(given["env"]), learner_kind(spec.learner)
+    tuned = {**TUNED_DEFAULTS, **learner.tuned_defaults, **env.tuned_defaults} if profile == "tuned" else {}
     layered: dict[str, Any] = {
         **FALLBACK_ENV_DEFAULTS,
-        **env_spec(given["env"]).train_defaults,
-        **learner_kind(spec.learner).train_defaults,
+        **env.train_defaults,
+        **learner.train_defaults,
+        **tuned,
         "kappa": spec.kappa if spec.kappa is not None else 1,
     }
     config = {**layered, **given}
@@ -241,6 +280,7 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
 def train_config_from_dict(data: Mapping[str, Any], owner: str) -> TrainConfig:
     """A saved config (``to_dict``'s form, from ``config.yaml`` or a checkpoint) read back."""
     plain = dict(data)
+    plain.setdefault("profile", "paper")  # saved before profiles existed: the paper's table
     plain["partition"] = PartitionSpec.parse(plain.get("partition"))
     plain["graph"] = GraphSpec.parse(plain.get("graph"))
     return config_from_overrides(TrainConfig, plain, owner)

@@ -69,6 +69,7 @@ class Progress:
     next_log: int = 0
     next_checkpoint: int = 0
     finished: bool = False
+    update_credit: float = 0.0  # fractional updates owed under updates_per_kstep
     window: dict[str, Any] = field(default_factory=dict)
 
 
@@ -187,8 +188,8 @@ def train(
             state.episodes += batch.size
             run.buffer.insert(batch)
             add_episodes(state.window, batch, run.learner.member)
-            if len(run.buffer) >= config.batch_size:
-                for _ in range(config.updates_per_iteration):
+            if len(run.buffer) >= learn_start(config):
+                for _ in range(updates_due(config, state, steps)):
                     losses = update(run, state)
                     add_losses(state.window, losses)
             bar.update(min(state.t_env, config.steps) - bar.n)
@@ -262,8 +263,30 @@ def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, An
     return saved
 
 
+def updates_due(config: TrainConfig, state: Progress, steps: int) -> int:
+    """Updates after an iteration of ``steps`` env steps: ``updates_per_iteration``, or with
+    ``updates_per_kstep`` as many as keep ``updates / t_env`` at that ratio (a carried credit)."""
+    if not config.updates_per_kstep:
+        return config.updates_per_iteration
+    state.update_credit += steps * config.updates_per_kstep / 1000.0
+    due = int(state.update_credit)
+    state.update_credit -= due
+    return due
+
+
+def learn_start(config: TrainConfig) -> int:
+    """Episodes the buffer holds before updates begin."""
+    if config.learn_start_episodes:
+        return config.learn_start_episodes
+    return config.num_envs if config.chunk_len else config.batch_size
+
+
 def update(run: Run, state: Progress) -> dict[str, float]:
-    batch = run.buffer.sample(run.config.batch_size, run.generator)
+    c = run.config
+    if c.chunk_len:
+        batch = run.buffer.sample_chunks(c.batch_size, c.chunk_len, c.burn_in, run.generator)
+    else:
+        batch = run.buffer.sample(c.batch_size, run.generator)
     losses = run.learner.update(batch, run.generator)
     state.updates += 1
     return losses

@@ -93,8 +93,16 @@ class DiscoverySettings:
 
     def config_for(self, entry: EnvEntry) -> DiscoverConfig:
         """The ``locfac discover`` settings of one env of the study."""
-        return discover_config({"env": entry.name, "env_args": dict(entry.args), "steps": self.steps,
-                                "num_envs": self.num_envs, "seed": self.seed, **self.set})  # fmt: skip
+        return discover_config(
+            {
+                "env": entry.name,
+                "env_args": dict(entry.args),
+                "steps": self.steps,
+                "num_envs": self.num_envs,
+                "seed": self.seed,
+                **self.set,
+            }
+        )
 
 
 @dataclass(frozen=True)

@@ -74,6 +74,13 @@ CASES = [
     ([*T, "--set", "target_update_rate=0"], "target_update_rate must be above 0"),
     ([*T, "--set", "share_params=1"], "share_params must be true or false"),
     ([*T, "--set", "time_input=clock"], "time_input must be one of none, fraction, onehot"),
+    ([*T, "--set", "profile=fast"], "profile must be one of tuned, paper, got 'fast'"),
+    ([*T, "--set", "agent_net=lstm"], "agent_net must be gru or mlp"),
+    ([*T, "--set", "chunk_len=-1"], "chunk_len must be a non-negative integer"),
+    (
+        [*T, "--set", "profile=paper", "--set", "burn_in=4"],
+        "burn_in warms up pieces of episodes; it needs chunk_len above 0",
+    ),
     ([*T, "--set", "device=tpu"], "device must be cpu, cuda or cuda:N"),
     ([*T, "--set", "threads=0"], "threads must be a positive integer"),
     ([*T, "--set", "env_args=3"], "env_args must be a mapping"),

@@ -55,7 +55,7 @@ def test_top_level_help_lists_every_command(capsys):
         (["study", "--out", "x"], "one of the arguments --preset --config is required"),
         (
             ["study", "--preset", "nope", "--out", "x"],
-            "unknown preset 'nope'; presets are ablation-hallway, bcn",
+            "unknown preset 'nope'; presets are ablation-hallway, ablation-learning, bcn",
         ),
         (
             ["study", "--preset", "quick", "--out", "x", "--backend", "slurm"],

@@ -155,8 +155,8 @@ def test_baselines_fix_their_partition_and_kappa():
     ("env", "anneal", "batch", "lr"),
     [("hallway", 100_000, 64, 0.0005), ("multi_cartpole", 20_000, 128, 0.008), ("bcn", 100_000, 128, 0.0005)],
 )
-def test_defaults_are_the_papers_table(env, anneal, batch, lr):
-    c = resolve_train_config({"env": env})
+def test_the_paper_profile_is_the_papers_table(env, anneal, batch, lr):
+    c = resolve_train_config({"env": env, "profile": "paper"})
     assert (c.epsilon_anneal_steps, c.batch_size, c.critic_lr) == (anneal, batch, lr)
     assert (
         c.epsilon_start,

@@ -1,12 +1,13 @@
 """Learning: short runs on small tasks must reach a return, not just run.  Each test
-trains for well under 2 minutes on 2 cores.
+trains for well under 2 minutes on 2 cores, with the default (tuned) profile.
 
-Goal and figure, for the record (see the learner issue's closing note): on the
-2 x 2 hallway the issue asks for 90% of the maximum return of 2.  Every learner here
-settles on "everyone walks straight to the goal", which scores about 0.8 (a group
-succeeds when its members start level and the other group does not arrive on the same
-step); none found the timing policy that scores 2.  The thresholds below assert what
-is reached, well above the random policy's return.
+Goal and figure, for the record (the learning issue; BENCHMARKS.md, "Learning"): on
+the 2 x 2 hallway the goal is 95% of the maximum return of 2 within 50k steps, and this
+test was to assert 90%.  Not reached: with the tuned defaults (time inputs, signed
+critic mixers) Loc-FACMAC's greedy return after 30-50k steps was 0.96-1.55 over 3 seeds,
+above "everyone walks" (about 0.8) but below 1.8; a few runs touched 2.0 at one test and
+did not hold it.  The thresholds below assert what is reached reliably, well above the
+random policy's return.
 """
 
 import pytest

@@ -17,8 +17,18 @@ SMALL = {"groups": [[0, 1], [2, 3, 4]], "chain_length": 3, "episode_limit": 12}
 
 
 def small(**overrides):
-    return resolve_train_config({"env": "hallway", "env_args": SMALL, "steps": 200, "num_envs": 4, "batch_size": 4,
-                                 "buffer_episodes": 16, "test_episodes": 4, **overrides})  # fmt: skip
+    return resolve_train_config(
+        {
+            "env": "hallway",
+            "env_args": SMALL,
+            "steps": 200,
+            "num_envs": 4,
+            "batch_size": 4,
+            "buffer_episodes": 16,
+            "test_episodes": 4,
+            **overrides,
+        }
+    )
 
 
 @pytest.mark.parametrize(

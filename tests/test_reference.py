@@ -15,9 +15,12 @@ from studies.cli import main
 
 @pytest.mark.parametrize(
     "args",
-    [{}, {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30},
-     {"groups": [[0], [1, 2, 3], [4, 5]], "chain_length": [3, 1, 2, 3, 1, 2]}],
-)  # fmt: skip
+    [
+        {},
+        {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30},
+        {"groups": [[0], [1, 2, 3], [4, 5]], "chain_length": [3, 1, 2, 3, 1, 2]},
+    ],
+)
 def test_the_hallway_reference_is_the_maximum_every_group_scores(args):
     groups = make_env("hallway", **args).reward_groups
     found = reference_return("hallway", args, episodes=128, seed=5)
@@ -49,8 +52,18 @@ def test_envs_reference_prints_the_mean_first_then_its_interval(capsys):
 
 def test_training_and_evaluation_report_the_share_of_the_reference(tmp_path):
     args = {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 12}
-    config = resolve_train_config(dict(env="hallway", env_args=args, steps=300, num_envs=4, batch_size=4,
-                                       log_interval=100, test_episodes=8, buffer_episodes=16))  # fmt: skip
+    config = resolve_train_config(
+        dict(
+            env="hallway",
+            env_args=args,
+            steps=300,
+            num_envs=4,
+            batch_size=4,
+            log_interval=100,
+            test_episodes=8,
+            buffer_episodes=16,
+        )
+    )
     train(config, tmp_path, show_progress=False)
     rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
     for row in rows:

@@ -115,7 +115,7 @@ def test_each_learner_gets_only_the_fields_it_reads():
         "num_envs": 2,
         "buffer_episodes": 4,
     }
-    for alg, kind in (("qmix", ValueConfig), ("locfacmac", ActorCriticConfig)):
+    for alg, kind, mixer in (("qmix", ValueConfig, "qmix"), ("locfacmac", ActorCriticConfig, "nonmonotonic")):
         run = build_run(resolve_train_config({**small, "alg": alg}))
         learner = build_learner(run.task, run.config)
-        assert type(learner.config) is kind and learner.config.mixer == "qmix"
+        assert type(learner.config) is kind and learner.config.mixer == mixer

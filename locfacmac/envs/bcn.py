@@ -46,6 +46,9 @@ MOVES = ((0.0, 0.0), (-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0))
 # The paper's table for the BCN column: epsilon anneal time, batch size (episodes) and the
 # critic/mixer learning rate.
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 128, "critic_lr": 0.0005}
+# Only the tuned profile's general settings (time inputs; signed critic mixers for the
+# actor-critic learners): nothing was tuned for bcn itself (BENCHMARKS.md, "Learning").
+TUNED_DEFAULTS: dict = {}
 
 
 @dataclass(frozen=True)

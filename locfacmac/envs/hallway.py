@@ -37,6 +37,10 @@ PAPER_GROUPS = ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
 # The paper's table for the Hallway column: epsilon anneal time, batch size (episodes) and
 # the critic/mixer learning rate.
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 64, "critic_lr": 0.0005}
+# The tuned profile here (BENCHMARKS.md, "Learning"): with the time inputs and signed
+# critic mixers, whole episodes in batches of 32 and exploration annealed over 10k steps
+# got above "everyone walks" on the 2 x 2 hallway most consistently and soonest.
+TUNED_DEFAULTS = {"batch_size": 32, "epsilon_anneal_steps": 10_000}
 # Discovery: a group scores only when all its members reach the goal on the same step.
 # Under uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a
 # 2-agent group about 110 times), and learners that walk straight to the goal never make

@@ -53,6 +53,22 @@ INIT_NOISE = 0.05
 # The paper's table for the Multi-Cartpole column: epsilon anneal time, batch size
 # (episodes) and the critic/mixer learning rate.
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 20_000, "batch_size": 128, "critic_lr": 0.008}
+# The tuned profile here (BENCHMARKS.md, "Learning"): many cheap updates rather than few
+# costly ones, which cut the wall time to half the reference's return 10.5-fold: one
+# feed-forward net shared by the carts with their ids, 4 updates per iteration on 256
+# pieces of 16 steps instead of 1 on 128 whole 300-step episodes.  No time inputs and
+# monotonic critic mixers, as measured: balancing needs no clock, and a one-hot of 301
+# steps in the mixers' state would multiply their hypernetworks' cost, most of an update.
+TUNED_DEFAULTS = {
+    "agent_net": "mlp",
+    "share_params": True,
+    "agent_id": True,
+    "chunk_len": 16,
+    "batch_size": 256,
+    "updates_per_iteration": 4,
+    "time_input": "none",
+    "monotonic_mixer": True,
+}
 # Discovery: a push reaches a neighbour's return only through the spring.  By simulation
 # (uniformly random play from replay states, gamma 0.99) it moves a neighbour's value by a
 # Var over a_j of 0.04-0.07, a cart two away by 0.0016-0.003; under the old settings the

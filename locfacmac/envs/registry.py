@@ -23,6 +23,7 @@ class EnvSpec:
     """A registered environment.  ``train_defaults`` and ``discover_defaults`` are settings
     of ``locfac train`` and ``locfac discover`` that suit this env (the paper's per-env
     column, and what discovery measured), applied beneath whatever the user sets;
+    ``tuned_defaults`` are the tuned profile's settings for it (``locfacmac.train_config``);
     ``reference`` builds its scripted reference policy (``locfacmac.envs.reference``)."""
 
     name: str
@@ -32,17 +33,18 @@ class EnvSpec:
     train_defaults: Mapping[str, Any] = field(default_factory=dict)
     discover_defaults: Mapping[str, Any] = field(default_factory=dict)
     reference: Callable[[VecEnv], Callable[[Tensor], Tensor]] | None = None
+    tuned_defaults: Mapping[str, Any] = field(default_factory=dict)
 
 
 ENVS: dict[str, EnvSpec] = {
     spec.name: spec
     for spec in (
         EnvSpec("hallway", HallwayConfig, Hallway, "group hallway: groups must reach the goal together",
-                hallway.TRAIN_DEFAULTS, hallway.DISCOVER_DEFAULTS, hallway.reference_policy),
+                hallway.TRAIN_DEFAULTS, hallway.DISCOVER_DEFAULTS, hallway.reference_policy, hallway.TUNED_DEFAULTS),
         EnvSpec("multi_cartpole", MultiCartPoleConfig, MultiCartPole, "cart-poles on one track joined by springs",
-                multi_cartpole.TRAIN_DEFAULTS, multi_cartpole.DISCOVER_DEFAULTS, multi_cartpole.reference_policy),
+                multi_cartpole.TRAIN_DEFAULTS, multi_cartpole.DISCOVER_DEFAULTS, multi_cartpole.reference_policy, multi_cartpole.TUNED_DEFAULTS),
         EnvSpec("bcn", BCNConfig, BCN, "bounded cooperative navigation: robots in overlapping regions cover landmarks",
-                bcn.TRAIN_DEFAULTS, {}, bcn.reference_policy),
+                bcn.TRAIN_DEFAULTS, {}, bcn.reference_policy, bcn.TUNED_DEFAULTS),
     )
 }  # fmt: skip
 

@@ -9,7 +9,7 @@ row of :data:`LEARNERS` (ARCHITECTURE.md, "Learners").
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from groundwork.configs import config_from_fields, lookup
@@ -23,11 +23,13 @@ from locfacmac.learners.value import ValueConfig, ValueLearner
 @dataclass(frozen=True)
 class LearnerKind:
     """A registered learner: its config, its class, and the training settings whose default
-    depends on it (applied beneath the env's and the user's own)."""
+    depends on it: ``train_defaults`` in both profiles, ``tuned_defaults`` in the tuned one
+    only (``locfacmac.train_config``)."""
 
     config_class: type[LearnerConfig]
     learner_class: type
     train_defaults: Mapping[str, Any]
+    tuned_defaults: Mapping[str, Any] = field(default_factory=dict)
 
 
 LEARNERS: dict[str, LearnerKind] = {
@@ -35,7 +37,12 @@ LEARNERS: dict[str, LearnerKind] = {
     # by about one update and QMIX diverged (mean Q 318 against returns of at most 2 on a 2x2
     # hallway); 0.01 is a lag of about 100 updates, like PyMARL's QMIX.
     "value": LearnerKind(ValueConfig, ValueLearner, {"target_update_rate": 0.01}),
-    "actor_critic": LearnerKind(ActorCriticConfig, ActorCriticLearner, {"target_update_rate": 0.5}),
+    # The actors, not an argmax, choose the actions, so the critics' mixers need not be
+    # monotonic; with time inputs the signed mixer is what first got above "everyone walks"
+    # on the 2 x 2 hallway (BENCHMARKS.md, "Learning").
+    "actor_critic": LearnerKind(
+        ActorCriticConfig, ActorCriticLearner, {"target_update_rate": 0.5}, {"monotonic_mixer": False}
+    ),
 }
 
 

@@ -26,12 +26,14 @@ from locfacmac.learners.common import (
     TaskSpec,
     TrainedNets,
     block_td_loss,
+    loss_weights,
     membership,
     straight_through_gumbel,
     td_targets,
+    weighted_mean,
 )
 from locfacmac.mixer import BlockMixers
-from locfacmac.networks import AgentCritics, RecurrentAgents
+from locfacmac.networks import AgentCritics, agent_rows, make_agents
 
 
 @dataclass(frozen=True)
@@ -50,7 +52,8 @@ class ActorCriticLearner:
         self.task, self.config = task, config
         N, A = task.n_agents, task.n_actions
         self.inputs = task.inputs(config.agent_id, config.time_input)
-        self.policy = RecurrentAgents(N, self.inputs.dim, A, config.hidden, config.share_params)
+        self.time_limit = task.episode_limit if self.inputs.time_dim else 0  # see td_targets
+        self.policy = make_agents(config.agent_net, N, self.inputs.dim, A, config.hidden, config.share_params)
         critic_in = self.inputs.dim if config.critic_last_action else task.obs_dim + self.inputs.time_dim
         self.critic = AgentCritics(N, critic_in, A, config.critic_hidden, config.share_params)
         self.mixer = BlockMixers(
@@ -81,20 +84,27 @@ class ActorCriticLearner:
         c = self.config
         A = self.task.n_actions
         steps = Steps.of(batch.mask)
-        inputs = self.inputs.episodes(batch.obs, batch.actions)  # [B, T+1, N, in]
+        inputs = self.inputs.episodes(
+            batch.obs, batch.actions, batch.start, batch.prev_action
+        )  # [B, T+1, N, in]
+        weights = loss_weights(batch, steps)  # None, or [V] 0/1 after the burn-in
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.taken)  # [V, N, D]
-        state = steps.rows(self.inputs.episode_states(batch.state), steps.taken)  # [V, S (+ time)]
+        state = steps.rows(
+            self.inputs.episode_states(batch.state, batch.start), steps.taken
+        )  # [V, S (+ time)]
 
         taken = F.one_hot(steps.rows(batch.actions, steps.taken_flat), A).to(obs.dtype)  # [V, N, A]
         q_blocks = self.mixer(self.critic(obs, taken), state)  # [V, K]
         targets = steps.rows(self.targets(batch, steps, inputs), steps.taken_flat)  # [V, K]
         critic_loss = self.critics.step(
-            block_td_loss(q_blocks, targets, c.optimistic_weight), "the critic loss"
+            block_td_loss(q_blocks, targets, c.optimistic_weight, weights), "the critic loss"
         )
 
-        logits = steps.rows(self.policy.unroll(inputs, batch.input_lengths), steps.taken)  # [V, N, A]
+        logits = agent_rows(self.policy, inputs, batch.input_lengths, steps.taken)  # [V, N, A]
         actions = straight_through_gumbel(logits, c.gumbel_temperature, generator)
-        objective = self.mixer(self.critic(obs, actions), state).sum(-1).mean()  # E[sum_J Q_J]
+        objective = weighted_mean(
+            self.mixer(self.critic(obs, actions), state).sum(-1), weights
+        )  # E[sum_J Q_J]
         actor_loss = self.actors.step(-objective + c.actor_logit_reg * (logits**2).mean(), "the actor loss")
 
         self.actors.follow()
@@ -113,18 +123,18 @@ class ActorCriticLearner:
             self.critics.targets["critic"],
             self.critics.targets["mixer"],
         )
-        logits = steps.rows(policy.unroll(inputs, batch.input_lengths), steps.reached)  # [R, N, A]
+        logits = agent_rows(policy, inputs, batch.input_lengths, steps.reached)  # [R, N, A]
         greedy = F.one_hot(logits.argmax(-1), self.task.n_actions).to(logits.dtype)
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.reached)
-        state = steps.rows(self.inputs.episode_states(batch.state), steps.reached)
+        state = steps.rows(self.inputs.episode_states(batch.state, batch.start), steps.reached)
         values = steps.padded(mixer(critic(obs, greedy), state))  # [B, T+1, K]
-        return td_targets(batch, values, self.member, self.config)
+        return td_targets(batch, values, self.member, self.config, self.time_limit)
 
     def critic_inputs(self, batch: EpisodeBatch, inputs: Tensor) -> Tensor:
         """What a critic Q_i sees beside its action: the observation, and by default also the
         last action (and id) as the actor does, FACMAC's ``obs_last_action``.  Without it a
         critic cannot tell "wait, then go" from "go" in the Hallway: both states look alike."""
-        return inputs if self.config.critic_last_action else self.inputs.observations(batch.obs)
+        return inputs if self.config.critic_last_action else self.inputs.observations(batch.obs, batch.start)
 
     def modules(self) -> dict[str, torch.nn.Module]:
         return {**self.actors.modules(), **self.critics.modules()}

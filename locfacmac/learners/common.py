@@ -56,6 +56,7 @@ class LearnerConfig:
     time_input: str  # time features in the agents', critics' and mixers' inputs (locfacmac.learners.inputs)
     optimistic_weight: float  # the TD loss's weight where the target is below the estimate (1: plain)
     device: str  # where the networks live; they are initialised on the CPU first, so a seed gives the same weights anywhere
+    agent_net: str  # "gru" (the paper's recurrent agents) or "mlp" (feed-forward)
 
 
 def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:
@@ -101,25 +102,54 @@ class Steps:
         return out.index_copy(0, self.reached, values).view(self.B, self.T + 1, *values.shape[1:])
 
 
-def td_targets(batch: EpisodeBatch, values: Tensor, member: Tensor, config: LearnerConfig) -> Tensor:
+def td_targets(
+    batch: EpisodeBatch, values: Tensor, member: Tensor, config: LearnerConfig, time_limit: int = 0
+) -> Tensor:
     """Per-block TD(lambda) targets ``[B, T, K]`` from the block rewards ``r_J`` and the target
-    networks' ``values [B, T+1, K]`` (see ``locfacmac.td``)."""
+    networks' ``values [B, T+1, K]`` (see ``locfacmac.td``).
+
+    With ``time_limit`` (the episode limit, where the nets read the time), the step that
+    reaches it is terminal: the time is part of the state, so the episode's end is the
+    MDP's (Pardo et al. 2018), and the state at the limit, which no loss ever trains,
+    is never bootstrapped from."""
     rewards = block_rewards(batch.rewards, member)  # [B, T, K]
-    return td_lambda_targets(rewards, batch.terminated, batch.mask, values, config.gamma, config.td_lambda)
+    terminated = batch.terminated
+    if time_limit:
+        T = batch.mask.shape[1]
+        t = torch.arange(T, device=batch.mask.device)[None]
+        t = t if batch.start is None else batch.start[:, None] + t  # [B|1, T]
+        terminated = torch.maximum(terminated, (t + 1 >= time_limit).to(terminated.dtype) * batch.mask)
+    return td_lambda_targets(rewards, terminated, batch.mask, values, config.gamma, config.td_lambda)
 
 
-def block_td_loss(q: Tensor, targets: Tensor, optimistic_weight: float = 1.0) -> Tensor:
-    """``E_D[sum_J w_J (y_J - Q_J)^2]`` over real steps: ``q``, ``targets [V, K]``.
+def block_td_loss(
+    q: Tensor, targets: Tensor, optimistic_weight: float = 1.0, weights: Tensor | None = None
+) -> Tensor:
+    """``E_D[sum_J w_J (y_J - Q_J)^2]`` over the learned steps: ``q``, ``targets [V, K]``.
 
     ``optimistic_weight`` below 1 is Weighted QMIX's optimistic weighting (OW; Rashid et
     al. 2020), per block and step: w_J = 1 where the target is above the estimate, the
     given weight elsewhere, so Q_J leans towards the better returns its joint actions
-    have had rather than their average under the others' exploration."""
+    have had rather than their average under the others' exploration.  ``weights [V]``
+    (0/1: pieces of episodes, the steps after the burn-in) restrict the mean."""
     error = targets.detach() - q
     if optimistic_weight == 1.0:
-        return (error**2).sum(-1).mean()
-    weight = torch.where(error.detach() > 0, 1.0, optimistic_weight)
-    return (weight * error**2).sum(-1).mean()
+        per_step = (error**2).sum(-1)
+    else:
+        per_step = (torch.where(error.detach() > 0, 1.0, optimistic_weight) * error**2).sum(-1)
+    return weighted_mean(per_step, weights)
+
+
+def weighted_mean(x: Tensor, weights: Tensor | None) -> Tensor:
+    return x.mean() if weights is None else (x * weights).sum() / weights.sum().clamp_min(1.0)
+
+
+def loss_weights(batch: EpisodeBatch, steps: Steps) -> Tensor | None:
+    """``[V]`` 0/1 weights of the taken rows where the batch has a ``loss_mask`` (pieces of
+    episodes with a burn-in), else None (every real step counts)."""
+    if batch.loss_mask is None:
+        return None
+    return batch.loss_mask.flatten().index_select(0, steps.taken_flat)
 
 
 def make_optimiser(params: Iterable[nn.Parameter], kind: str, lr: float) -> torch.optim.Optimizer:

@@ -56,17 +56,30 @@ class InputSpec:
             parts.append(F.one_hot(t.clamp(0, self.episode_limit), self.episode_limit + 1).float())
         return torch.cat(parts, -1) if parts else t.new_zeros(*t.shape, 0, dtype=torch.float32)
 
-    def episodes(self, obs: Tensor, actions: Tensor) -> Tensor:
-        """Whole episodes from t = 0: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, dim]``."""
+    def clock(self, T1: int, start: Tensor | None, device: torch.device) -> Tensor:
+        """Time features of steps ``start + 0..T1-1``: ``[B, T1, time_dim]``, or ``[1, T1, ...]``
+        for whole episodes (``start`` None: every row starts at t = 0)."""
+        t = torch.arange(T1, device=device)[None]
+        return self.time_features(t if start is None else start[:, None] + t)
+
+    def episodes(
+        self, obs: Tensor, actions: Tensor, start: Tensor | None = None, prev: Tensor | None = None
+    ) -> Tensor:
+        """Runs of steps: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, dim]``.
+
+        Whole episodes start at t = 0 with no last action; pieces of episodes start at
+        ``start [B]`` after ``prev [B, N]`` (-1 where the piece starts its episode)."""
         B, T1, N, _ = obs.shape
         last = obs.new_zeros(B, T1, N, self.n_actions)  # [B, T+1, N, A]
         last[:, 1:] = F.one_hot(actions, self.n_actions).to(obs.dtype)
+        if prev is not None:
+            last[:, 0] = F.one_hot(prev.clamp(min=0), self.n_actions).to(obs.dtype) * (prev >= 0)[..., None]
         parts = [obs, last]
         if self.agent_id:
             parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, T1, N, N))
         if self.time_dim:
-            clock = self.time_features(torch.arange(T1, device=obs.device)).to(obs.dtype)  # [T+1, F]
-            parts.append(clock[None, :, None].expand(B, T1, N, self.time_dim))
+            clock = self.clock(T1, start, obs.device).to(obs.dtype)  # [B|1, T+1, F]
+            parts.append(clock[:, :, None].expand(B, T1, N, self.time_dim))
         return torch.cat(parts, -1)
 
     def step(self, obs: Tensor, last_actions: Tensor | None, t: Tensor) -> Tensor:
@@ -84,18 +97,18 @@ class InputSpec:
             parts.append(self.time_features(t).to(obs.dtype)[:, None].expand(B, N, self.time_dim))
         return torch.cat(parts, -1)
 
-    def observations(self, obs: Tensor) -> Tensor:
+    def observations(self, obs: Tensor, start: Tensor | None = None) -> Tensor:
         """Bare observations with the time features: ``[B, T+1, N, D]`` -> ``[B, T+1, N, D + time_dim]``."""
         if not self.time_dim:
             return obs
         B, T1, N, _ = obs.shape
-        clock = self.time_features(torch.arange(T1, device=obs.device)).to(obs.dtype)
-        return torch.cat([obs, clock[None, :, None].expand(B, T1, N, self.time_dim)], -1)
+        clock = self.clock(T1, start, obs.device).to(obs.dtype)
+        return torch.cat([obs, clock[:, :, None].expand(B, T1, N, self.time_dim)], -1)
 
-    def episode_states(self, state: Tensor) -> Tensor:
-        """The mixers' input over whole episodes: ``state [B, T+1, S]`` -> ``[B, T+1, S + time_dim]``."""
+    def episode_states(self, state: Tensor, start: Tensor | None = None) -> Tensor:
+        """The mixers' input over runs of steps: ``state [B, T+1, S]`` -> ``[B, T+1, S + time_dim]``."""
         if not self.time_dim:
             return state
         B, T1, _ = state.shape
-        clock = self.time_features(torch.arange(T1, device=state.device)).to(state.dtype)
-        return torch.cat([state, clock[None].expand(B, T1, self.time_dim)], -1)
+        clock = self.clock(T1, start, state.device).to(state.dtype)
+        return torch.cat([state, clock.expand(B, T1, self.time_dim)], -1)

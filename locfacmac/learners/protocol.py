@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from locfacmac.buffer import EpisodeBatch
 from locfacmac.learners.inputs import InputSpec
-from locfacmac.networks import RecurrentAgents
+from locfacmac.networks import AgentNet
 
 
 class Learner(Protocol):
@@ -20,7 +20,7 @@ class Learner(Protocol):
     around it (``locfacmac.acting``).
     """
 
-    policy: RecurrentAgents  # the per-agent net that acts
+    policy: AgentNet  # the per-agent net that acts
     inputs: InputSpec  # what policy reads at each step
     member: Tensor  # [N, K]: member[i, k] = 1 when agent i is in block k
 

@@ -20,11 +20,12 @@ from locfacmac.learners.common import (
     TaskSpec,
     TrainedNets,
     block_td_loss,
+    loss_weights,
     membership,
     td_targets,
 )
 from locfacmac.mixer import BlockMixers
-from locfacmac.networks import RecurrentAgents
+from locfacmac.networks import make_agents
 
 
 @dataclass(frozen=True)
@@ -39,8 +40,14 @@ class ValueLearner:
     def __init__(self, task: TaskSpec, config: ValueConfig) -> None:
         self.task, self.config = task, config
         self.inputs = task.inputs(config.agent_id, config.time_input)
-        self.policy = RecurrentAgents(
-            task.n_agents, self.inputs.dim, task.n_actions, config.hidden, config.share_params
+        self.time_limit = task.episode_limit if self.inputs.time_dim else 0  # see td_targets
+        self.policy = make_agents(
+            config.agent_net,
+            task.n_agents,
+            self.inputs.dim,
+            task.n_actions,
+            config.hidden,
+            config.share_params,
         )
         self.mixer = BlockMixers(
             task.neighbourhoods,
@@ -64,14 +71,18 @@ class ValueLearner:
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
         c = self.config
         steps = Steps.of(batch.mask)
-        inputs = self.inputs.episodes(batch.obs, batch.actions)  # [B, T+1, N, in]
-        states = self.inputs.episode_states(batch.state)  # [B, T+1, S (+ time)]
+        inputs = self.inputs.episodes(
+            batch.obs, batch.actions, batch.start, batch.prev_action
+        )  # [B, T+1, N, in]
+        states = self.inputs.episode_states(batch.state, batch.start)  # [B, T+1, S (+ time)]
         q_all = self.policy.unroll(inputs, batch.input_lengths)  # [B, T+1, N, A]
         actions = steps.rows(batch.actions, steps.taken_flat)  # [V, N]
         chosen = steps.rows(q_all, steps.taken).gather(-1, actions[..., None]).squeeze(-1)  # [V, N]
         q_blocks = self.mixer(chosen, steps.rows(states, steps.taken))  # [V, K]
         targets = steps.rows(self.targets(batch, steps, inputs, q_all.detach()), steps.taken_flat)
-        critic_loss = self.nets.step(block_td_loss(q_blocks, targets, c.optimistic_weight), "the TD loss")
+        critic_loss = self.nets.step(
+            block_td_loss(q_blocks, targets, c.optimistic_weight, loss_weights(batch, steps)), "the TD loss"
+        )
         self.nets.follow()
         return {"critic_loss": critic_loss, "q_mean": float(q_blocks.detach().mean())}
 
@@ -82,9 +93,9 @@ class ValueLearner:
         greedy = steps.rows(q_online, steps.reached).argmax(-1, keepdim=True)  # [R, N, 1]
         q_target = steps.rows(target["policy"].unroll(inputs, batch.input_lengths), steps.reached)
         q_next = q_target.gather(-1, greedy).squeeze(-1)  # [R, N]
-        states = steps.rows(self.inputs.episode_states(batch.state), steps.reached)
+        states = steps.rows(self.inputs.episode_states(batch.state, batch.start), steps.reached)
         values = steps.padded(target["mixer"](q_next, states))  # [B, T+1, K]
-        return td_targets(batch, values, self.member, self.config)
+        return td_targets(batch, values, self.member, self.config, self.time_limit)
 
     def modules(self) -> dict[str, torch.nn.Module]:
         return self.nets.modules()

@@ -1,7 +1,7 @@
 # The paper's Coupled Multi-Cart-Pole: 6 carts on a line joined by springs, individual
 # rewards; the paper's partition is one cart per block (singletons), with 2-2-2 and 3-3
-# as alternatives (its Figure on cart-pole partitions).  The paper's hyperparameters
-# (TrainConfig defaults), 5 seeds; the paper does not state its step budget, 500k here.
+# as alternatives (its Figure on cart-pole partitions).  The tuned defaults and the
+# paper's hyperparameters (`settings`), 5 seeds; the paper does not state its step budget, 500k here.
 name: multi_cartpole
 envs:
   - name: multi_cartpole
@@ -17,3 +17,6 @@ partitions:
 algorithms: [locfacmac, lomaq, facmac, qmix]
 seeds: [0, 1, 2, 3, 4]
 steps: 500000
+settings:  # both profiles, where they differ: the defaults and the paper's table
+  default: {}
+  paper: {profile: paper}
