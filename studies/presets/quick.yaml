@@ -1,7 +1,7 @@
 # The README's main job: a small hallway (2 reward groups of 2 agents, corridors of 2
 # cells) from discovery to report.  Loc-FACMAC over the top 2 discovered partitions (and
 # the env's groups, if discovery did not find them) against FACMAC and QMIX, 2 seeds;
-# a few minutes on 2 cores.
+# about 9 minutes on 2 cores (BENCHMARKS.md, "Studies: the quick preset").
 name: quick
 envs:
   - name: hallway
