@@ -10,7 +10,7 @@
 4. the learner's ``train_defaults`` (``locfacmac.learners.LEARNERS``: the soft target rate);
 5. in the ``tuned`` profile (the default) only: :data:`TUNED_DEFAULTS`, then the learner's
    and the env's ``tuned_defaults``: what measured best for the time to a return
-   (BENCHMARKS.md, "Learning").  ``profile=paper`` stops at layer 4, the paper's table;
+   (BENCHMARKS.md, "Learning").  ``profile=paper`` skips this layer (the paper's table);
 6. the algorithm's fixed partition and kappa (``locfacmac.algorithms``), else kappa 1 and
    the partition ``groups`` where the env has reward groups, ``singletons`` otherwise;
 7. the user's overrides (``--config``, the options, ``--set``).
