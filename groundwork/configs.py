@@ -59,6 +59,12 @@ def positive_int(owner: str, key: str, value: Any) -> int:
     return value
 
 
+def nonnegative_int(owner: str, key: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise InvalidInput(f"{owner}: {key} must be a non-negative integer, got {value!r}")
+    return value
+
+
 def positive_float(owner: str, key: str, value: Any) -> float:
     if not is_real(value) or not value > 0 or not math.isfinite(value):
         raise InvalidInput(f"{owner}: {key} must be a positive number, got {value!r}")

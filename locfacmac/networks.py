@@ -99,8 +99,8 @@ class RecurrentAgents(nn.Module):
         h = self.cell(torch.relu(self.encode(inputs)), h)
         return self.head(h), h
 
-    def unroll(self, inputs: Tensor, lengths: Tensor | None = None, h0: Tensor | None = None) -> Tensor:
-        """Whole episodes from the zero state (or from ``h0 [B, N, H]``): ``inputs [B, T, N, input_dim] -> [B, T, N, A]``.
+    def unroll(self, inputs: Tensor, lengths: Tensor | None = None) -> Tensor:
+        """Whole episodes from the zero state: ``inputs [B, T, N, input_dim] -> [B, T, N, A]``.
 
         With ``lengths [B]``, episode b has ``lengths[b]`` steps; later outputs are 0 and
         cost nothing.  Episodes are sorted by length so the ones still running at step t
@@ -125,7 +125,7 @@ class RecurrentAgents(nn.Module):
         x = inputs.index_select(0, order).permute(2, 1, 0, 3).reshape(N, T * B, -1)  # [N, T*B, in]
         x = x.index_select(1, slots)  # [N, V, in]: only the steps that exist
         gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped(x)))  # [N, V, 3H]
-        h = x.new_zeros(N, B, self.hidden) if h0 is None else h0.index_select(0, order).transpose(0, 1)
+        h = x.new_zeros(N, B, self.hidden)
         hidden = []
         for gi, n in zip(gates.split(counts, 1), counts):
             h = h[:, :n]
@@ -188,7 +188,7 @@ class FeedForwardAgents(nn.Module):
 
     def forward(self, inputs: Tensor, h: Tensor) -> tuple[Tensor, Tensor]:
         """One time step: ``inputs [B, N, input_dim]`` -> ``(out [B, N, A], h)``."""
-        return self.head(torch.relu(self.middle(torch.relu(self.encode(inputs))))), h
+        return self.rows(inputs), h
 
     def rows(self, x: Tensor) -> Tensor:
         """``x [R, N, in] -> [R, N, A]``, agent-major batched products."""
@@ -197,23 +197,22 @@ class FeedForwardAgents(nn.Module):
         x = torch.relu(self.middle.grouped(x))
         return self.head.grouped(x).transpose(0, 1)
 
-    def unroll(self, inputs: Tensor, lengths: Tensor | None = None, h0: Tensor | None = None) -> Tensor:
+    def unroll(self, inputs: Tensor, lengths: Tensor | None = None) -> Tensor:
         B, T, N, D = inputs.shape
         return self.rows(inputs.reshape(B * T, N, D)).view(B, T, N, -1)
 
 
 AgentNet = RecurrentAgents | FeedForwardAgents  # what acts: an actor or a Q-network per agent
+AGENT_NETS = ("gru", "mlp")  # TrainConfig.agent_net: the paper's recurrent agents, or feed-forward
 
 
-def agent_rows(
-    net: AgentNet, inputs: Tensor, lengths: Tensor, rows: Tensor, h0: Tensor | None = None
-) -> Tensor:
+def agent_rows(net: AgentNet, inputs: Tensor, lengths: Tensor, rows: Tensor) -> Tensor:
     """The per-agent net's outputs at flat ``rows`` of the ``[B, T, ...]`` layout of ``inputs``:
     a recurrent net unrolls whole sequences and then picks the rows; a feed-forward net only
     evaluates the rows asked for."""
     if isinstance(net, FeedForwardAgents):
         return net.rows(inputs.reshape(-1, *inputs.shape[2:]).index_select(0, rows))
-    out = net.unroll(inputs, lengths, h0) if h0 is not None else net.unroll(inputs, lengths)
+    out = net.unroll(inputs, lengths)
     return out.reshape(-1, *out.shape[2:]).index_select(0, rows)
 
 

@@ -31,12 +31,20 @@ from typing import Any
 
 import torch
 
-from groundwork.configs import config_from_overrides, is_real, nonnegative_float, positive_float, positive_int
+from groundwork.configs import (
+    config_from_overrides,
+    is_real,
+    nonnegative_float,
+    nonnegative_int,
+    positive_float,
+    positive_int,
+)
 from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
 from locfacmac.envs.registry import env_config, env_spec, make_env
 from locfacmac.learners import learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
+from locfacmac.networks import AGENT_NETS
 from partitioning.spec import GraphSpec, PartitionSpec
 
 # The Hallway column of the paper's table, for environments that bring no settings.
@@ -140,8 +148,7 @@ class TrainConfig:
                 f"{self.alg} always uses the partition {spec.partition!r}; for other partitions use "
                 f"{'locfacmac' if spec.learner == 'actor_critic' else 'lomaq'}"
             )
-        if isinstance(self.kappa, bool) or not isinstance(self.kappa, int) or self.kappa < 0:
-            raise InvalidInput(f"{name}: kappa must be a non-negative integer, got {self.kappa!r}")
+        nonnegative_int(name, "kappa", self.kappa)
         if spec.kappa is not None and self.kappa != spec.kappa:
             raise InvalidInput(f"{self.alg} always uses kappa {spec.kappa}, got {self.kappa}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
@@ -164,9 +171,7 @@ class TrainConfig:
         ):
             positive_int(name, key, getattr(self, key))
         for key in ("chunk_len", "burn_in", "learn_start_episodes"):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise InvalidInput(f"{name}: {key} must be a non-negative integer, got {value!r}")
+            nonnegative_int(name, key, getattr(self, key))
         if self.burn_in and not self.chunk_len:
             raise InvalidInput(f"{name}: burn_in warms up pieces of episodes; it needs chunk_len above 0")
         nonnegative_float(name, "updates_per_kstep", self.updates_per_kstep)
@@ -179,8 +184,8 @@ class TrainConfig:
                 raise InvalidInput(f"{name}: {key} must be a number in [0, 1], got {value!r}")
         if self.target_update_rate == 0:
             raise InvalidInput(f"{name}: target_update_rate must be above 0, or the targets never move")
-        if self.agent_net not in ("gru", "mlp"):
-            raise InvalidInput(f"{name}: agent_net must be gru or mlp, got {self.agent_net!r}")
+        if self.agent_net not in AGENT_NETS:
+            raise InvalidInput(f"{name}: agent_net must be {' or '.join(AGENT_NETS)}, got {self.agent_net!r}")
         if self.optimiser not in OPTIMISERS:
             raise InvalidInput(
                 f"{name}: optimiser must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}"
