@@ -23,7 +23,7 @@ import torch
 from torch import Tensor
 
 from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
-from depgraph.rollouts import rollout_steps, rollout_xi
+from depgraph.rollouts import action_choices, rollout_steps, rollout_xi
 from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
 from groundwork.errors import InvalidInput
 from groundwork.progress import progress_bar
@@ -87,6 +87,8 @@ class DiscoverConfig:
     rollout_states: int = 256
     rollout_repeats: int = 2
     rollout_horizon: int = 20
+    # continuous actions: the values of a_i and of a_j sampled per state (uniform in the bounds)
+    rollout_samples: int = 5
 
     def validate(self) -> None:
         for key in (
@@ -103,6 +105,7 @@ class DiscoverConfig:
             "rollout_states",
             "rollout_repeats",
             "rollout_horizon",
+            "rollout_samples",
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
@@ -330,9 +333,18 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     n = probe.n_agents
     pairs = ordered_pairs(n)
     start = time.perf_counter()
+    if probe.continuous and config.mode != "rollout":
+        raise InvalidInput(
+            f"discover: {config.env} has continuous actions ({probe.action_text()}); the pair "
+            "critics take discrete actions only, so use --mode rollout"
+        )
     if config.mode == "rollout":
         budget = rollout_steps(
-            n, probe.n_actions, config.rollout_states, config.rollout_repeats, config.rollout_horizon
+            n,
+            action_choices(probe, config.rollout_samples),
+            config.rollout_states,
+            config.rollout_repeats,
+            config.rollout_horizon,
         )
         taken = [0]
         with progress_bar(budget, f"discover {config.env} (rollout)", show_progress, unit="step") as bar:
@@ -351,6 +363,7 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 gamma=config.gamma,
                 device=config.device,
                 advance=advance,
+                samples=config.rollout_samples,
             )
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]

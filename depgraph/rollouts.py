@@ -15,7 +15,9 @@ bcn, where a neighbour changes i's return in only 1-5% of states (see BENCHMARKS
 
 For one j, ``worlds`` random continuations are run from each state; in them agent i's
 first action takes each value equally often, so q_i^j(s, v, a_j) is the mean over the
-worlds where a_i = v, and the max over v follows.  Needs a simulator whose copies can
+worlds where a_i = v, and the max over v follows.  With continuous actions, the values compared are ``samples`` actions drawn uniformly in the
+bounds for each state and agent: q_i^j(s, v, c) for the sampled v of a_i and c of a_j, so
+xi is the max over the sampled a_i of the variance over the sampled a_j.  Needs a simulator whose copies can
 be saved and restored (``VecEnv.snapshot``/``restore``), which all built-in envs are.
 """
 
@@ -50,18 +52,34 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
             for name, value in env.snapshot(rows).items():
                 states[name][rows] = value
             taken[rows] = True
-        env.step(
-            torch.randint(
-                0, env.n_actions, (B, env.n_agents), generator=generator, device=generator.device
-            ).to(env.device)
-        )
+        env.step(env.random_actions(generator))
         step += 1
     return states
 
 
 def rollout_steps(n_agents: int, n_actions: int, states: int, repeats: int, horizon: int) -> int:
-    """The env-step budget: every state, intervened agent, world, a_j value and step."""
+    """The env-step budget: every state, intervened agent, world, a_j value and step
+    (``n_actions``: the values each first action takes, :func:`action_choices`)."""
     return states * n_agents * repeats * n_actions * n_actions * horizon
+
+
+def action_choices(env: VecEnv, samples: int) -> int:
+    """How many values an agent's first action takes: every one of a discrete env's, or
+    ``samples`` drawn per state and agent where actions are continuous."""
+    return samples if env.continuous else env.n_actions
+
+
+def first_step_actions(env: VecEnv, choice: Tensor, candidates: Tensor | None) -> Tensor:
+    """The actions of the choice indices ``choice [..., N]``: the indices themselves where
+    actions are discrete, else the matching rows of ``candidates [S, N, K, D]`` (``choice``
+    leads with the same S)."""
+    if candidates is None:
+        return choice
+    S, N, K, D = candidates.shape
+    flat = choice.reshape(S, -1, N)  # [S, M, N]
+    picked = candidates[:, None].expand(S, flat.shape[1], N, K, D)
+    picked = picked.gather(3, flat[..., None, None].expand(-1, -1, -1, 1, D)).squeeze(3)
+    return picked.reshape(*choice.shape, D)
 
 
 def rollout_xi(
@@ -75,14 +93,16 @@ def rollout_xi(
     gamma: float,
     advance: Callable[[int], None] | None = None,
     device: str = "cpu",
+    samples: int = 5,
 ) -> np.ndarray:
-    """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * n_actions`` worlds
-    per state and intervened agent, ``horizon`` steps discounted by ``gamma``.
+    """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * A`` worlds per
+    state and intervened agent, ``horizon`` steps discounted by ``gamma``; A is the number
+    of actions, or ``samples`` sampled values per state and agent where they are continuous.
     ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
     generator = torch.Generator().manual_seed(seed)
     source = make_env(env_name, num_envs=states, seed=seed, device=device, **env_args)
     start = sample_states(source, generator)
-    N, A = source.n_agents, source.n_actions
+    N, A = source.n_agents, action_choices(source, samples)
     worlds = repeats * A
     per_state = worlds * A
     chunk = max(1, MAX_COPIES // per_state)
@@ -103,7 +123,9 @@ def rollout_xi(
                 )
             env = envs[S]
             env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
-            first, returns = intervened_returns(env, j, S, worlds, horizon, gamma, generator, advance)
+            first, returns = intervened_returns(
+                env, j, S, worlds, horizon, gamma, generator, advance, samples
+            )
             total[:, j] += influence_of(first, returns, A, repeats).sum(0).double().cpu()
     xi = (total / states).numpy()
     np.fill_diagonal(xi, 0.0)
@@ -119,14 +141,19 @@ def intervened_returns(
     gamma: float,
     generator: torch.Generator,
     advance: Callable[[int], None] | None,
+    samples: int = 5,
 ) -> tuple[Tensor, Tensor]:
     """Roll ``env`` (``S`` states x ``worlds`` x each a_j, in that order) ``horizon`` steps.
 
     Returns the first actions ``[S, W, N]`` (each agent takes every value ``W / A``
     times over the worlds of a state) and the discounted local returns ``[S, W, A, N]``.
     """
-    N, A = env.n_agents, env.n_actions
+    N, A = env.n_agents, action_choices(env, samples)
     dev = env.device
+    candidates = None  # continuous: the values each agent's first action chooses among
+    if env.continuous:
+        u = torch.rand(S, N, A, env.action_dim, generator=generator, device=generator.device)
+        candidates = ((2 * u - 1) * env.action_bound).to(dev)
     first = (
         torch.argsort(torch.rand(S, N, worlds, generator=generator, device=generator.device), -1)
         .remainder_(A)
@@ -136,15 +163,21 @@ def intervened_returns(
     returns = torch.zeros(S, worlds, A, N, device=dev)
     for t in range(horizon):
         if t == 0:
-            actions = first[:, :, None, :].repeat(1, 1, A, 1)
-            actions[..., j] = torch.arange(A, device=dev)
-        else:  # the same draw for every a_j: the copies of one world differ only in a_j
+            choice = first[:, :, None, :].repeat(1, 1, A, 1)
+            choice[..., j] = torch.arange(A, device=dev)
+            actions = first_step_actions(env, choice, candidates)
+        elif env.continuous:  # the same draw for every a_j: the copies of one world differ only in a_j
+            u = torch.rand(S, worlds, 1, N, env.action_dim, generator=generator, device=generator.device)
+            actions = ((2 * u - 1) * env.action_bound).to(dev).expand(S, worlds, A, N, env.action_dim)
+        else:
             actions = (
                 torch.randint(0, A, (S, worlds, 1, N), generator=generator, device=generator.device)
                 .to(dev)
                 .expand(S, worlds, A, N)
             )
-        _, _, rewards, terminated, truncated, _ = env.step(actions.reshape(-1, N).contiguous())
+        _, _, rewards, terminated, truncated, _ = env.step(
+            actions.reshape(-1, N, *actions.shape[4:]).contiguous()
+        )
         returns += gamma**t * rewards.view(S, worlds, A, N)
         if advance is not None:
             advance(env.num_envs)

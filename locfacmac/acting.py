@@ -1,15 +1,22 @@
 """Choosing actions while collecting episodes: greedy or epsilon-greedy over a recurrent net.
 
-Both learners act the same way: the argmax of their recurrent per-agent net (Q-values for
-the value learner, actor logits for the actor-critic one), with probability epsilon
-replaced by a uniform random action.  Epsilon anneals linearly (paper's table).
+The discrete learners act the same way: the argmax of their recurrent per-agent net
+(Q-values for the value learner, actor logits for the actor-critic one), with probability
+epsilon replaced by a uniform random action.  Epsilon anneals linearly (paper's table).
+Where actions are continuous the net's outputs pass through tanh, scaled to the bounds,
+and Gaussian noise explores instead: ``epsilon`` is then its standard deviation as a
+share of the bound (``TrainConfig.noise_start`` to ``noise_finish``), clipped to
+``noise_clip`` where one is set.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import Tensor
 
+from locfacmac.action_noise import gaussian_noise
 from locfacmac.learners.inputs import InputSpec
 from locfacmac.networks import AgentNet
 
@@ -18,6 +25,14 @@ def epsilon_at(t_env: int, start: float, finish: float, anneal_steps: int) -> fl
     """Linear from ``start`` at step 0 to ``finish`` at ``anneal_steps``, then constant."""
     fraction = min(1.0, t_env / anneal_steps)
     return start + fraction * (finish - start)
+
+
+def exploration_at(config: Any, continuous: bool, t_env: int) -> float:
+    """Epsilon at ``t_env`` of a ``TrainConfig``, or the noise's standard deviation where
+    actions are continuous; both anneal over ``epsilon_anneal_steps``."""
+    if continuous:
+        return epsilon_at(t_env, config.noise_start, config.noise_finish, config.epsilon_anneal_steps)
+    return epsilon_at(t_env, config.epsilon_start, config.epsilon_finish, config.epsilon_anneal_steps)
 
 
 def exploration_draws(
@@ -32,12 +47,18 @@ def exploration_draws(
     return u.to(device), random.to(device)  # drawn on the CPU: one stream, whatever the device
 
 
+def bounded(out: Tensor, bound: float) -> Tensor:
+    """A deterministic actor's action from its net's output: tanh, scaled to the bounds."""
+    return torch.tanh(out) * bound
+
+
 class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
     step of its episode (episodes start together at :meth:`reset`)."""
 
-    def __init__(self, net: AgentNet, inputs: InputSpec) -> None:
+    def __init__(self, net: AgentNet, inputs: InputSpec, noise_clip: float | None = None) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
+        self.noise_clip = noise_clip  # continuous actions: the exploration noise's clip (share of the bound)
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
         self.t: Tensor | None = None
@@ -49,12 +70,22 @@ class AgentActor:
 
     @torch.no_grad()
     def __call__(self, obs: Tensor, epsilon: float = 0.0, generator: torch.Generator | None = None) -> Tensor:
-        """``obs [B, N, D] -> actions [B, N]`` (int64)."""
+        """``obs [B, N, D] -> actions [B, N]`` (int64), or ``[B, N, action_dim]`` (float32)
+        where actions are continuous (``epsilon``: the noise's standard deviation)."""
         if self.hidden is None or self.hidden.shape[0] != obs.shape[0]:
             self.reset(obs.shape[0])
         inputs = self.inputs.step(obs, self.last, self.t)
         self.t = self.t + 1
         out, self.hidden = self.net(inputs, self.hidden)
+        if self.inputs.continuous:
+            b = self.inputs.action_bound
+            actions = bounded(out, b)
+            if epsilon > 0:
+                clip = None if self.noise_clip is None else self.noise_clip * b
+                noise = gaussian_noise(actions.shape, epsilon * b, clip, generator, actions.device)
+                actions = (actions + noise).clamp(-b, b)
+            self.last = actions
+            return actions
         actions = out.argmax(-1)  # [B, N]
         if epsilon > 0:
             u, random = exploration_draws(actions.shape, self.n_actions, generator, actions.device)

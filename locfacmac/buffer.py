@@ -21,7 +21,7 @@ class EpisodeBatch:
 
     obs: Tensor  # [B, T+1, N, obs_dim]
     state: Tensor  # [B, T+1, state_dim]
-    actions: Tensor  # [B, T, N] int64
+    actions: Tensor  # [B, T, N] int64, or [B, T, N, D] float32 where actions are continuous
     rewards: Tensor  # [B, T, N] local rewards
     terminated: Tensor  # [B, T] 1.0 on the step the episode terminated
     mask: Tensor  # [B, T] 1.0 on steps that belong to the episode
@@ -30,7 +30,7 @@ class EpisodeBatch:
     # the "last action" input of its first step), and the steps the losses count (those
     # after the burn-in).  Whole episodes leave them None: start 0, no action, every step.
     start: Tensor | None = None  # [B] int64
-    prev_action: Tensor | None = None  # [B, N] int64
+    prev_action: Tensor | None = None  # [B, N] int64 ([B, N, D] float32, zeros at a start)
     loss_mask: Tensor | None = None  # [B, T]
 
     @property
@@ -62,6 +62,15 @@ STORED = ("obs", "state", "actions", "rewards", "terminated", "mask")  # what th
 Act = Callable[[Tensor, Tensor, int], Tensor]
 
 
+def action_shape(action_dim: int) -> tuple[int, ...]:
+    """The shape of one agent's action: ``()`` for a discrete one, ``(D,)`` for a continuous one."""
+    return (action_dim,) if action_dim else ()
+
+
+def action_dtype(action_dim: int) -> torch.dtype:
+    return torch.float32 if action_dim else torch.long
+
+
 def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeBatch:
     """Run one episode in each of the env's ``B`` copies at once.
 
@@ -74,7 +83,9 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
     B, T, N, dev = env.num_envs, env.episode_limit, env.n_agents, env.device
     obs_buf = torch.zeros(B, T + 1, N, env.obs_dim, device=dev)
     state_buf = torch.zeros(B, T + 1, env.state_dim, device=dev)
-    actions = torch.zeros(B, T, N, dtype=torch.long, device=dev)
+    actions = torch.zeros(
+        B, T, N, *action_shape(env.action_dim), dtype=action_dtype(env.action_dim), device=dev
+    )
     rewards = torch.zeros(B, T, N, device=dev)
     terminated = torch.zeros(B, T, device=dev)
     mask = torch.zeros(B, T, device=dev)
@@ -113,6 +124,7 @@ class EpisodeBuffer:
         *,
         reserve: int = 0,
         device: str | torch.device = "cpu",
+        action_dim: int = 0,
     ) -> None:
         C, T, N = capacity, episode_limit, n_agents
         dev = self.device = torch.device(device)
@@ -128,7 +140,9 @@ class EpisodeBuffer:
         self.storage = EpisodeBatch(
             obs=torch.empty(C, T + 1, N, obs_dim, device=dev),
             state=torch.empty(C, T + 1, state_dim, device=dev),
-            actions=torch.empty(C, T, N, dtype=torch.long, device=dev),
+            actions=torch.empty(
+                C, T, N, *action_shape(action_dim), dtype=action_dtype(action_dim), device=dev
+            ),
             rewards=torch.empty(C, T, N, device=dev),
             terminated=torch.empty(C, T, device=dev),
             mask=torch.empty(C, T, device=dev),
@@ -207,12 +221,14 @@ class EpisodeBuffer:
         act_idx = idx[:, :L].clamp(max=T - 1)
         mask = (idx[:, :L] < end[:, None]).float()
         loss_mask = mask * (idx[:, :L] >= learn_from[:, None]).float()
-        prev = s.actions[episodes, (first - 1).clamp(min=0)]  # [B, N]
-        prev = torch.where((first > 0)[:, None], prev, torch.full_like(prev, -1))
+        prev = s.actions[episodes, (first - 1).clamp(min=0)]  # [B, N] (or [B, N, D])
+        started = (first > 0).view(-1, *([1] * (prev.dim() - 1)))
+        prev = torch.where(started, prev, torch.full_like(prev, 0 if prev.is_floating_point() else -1))
+        actions = s.actions[e, act_idx]
         return EpisodeBatch(
             obs=s.obs[e, obs_idx],
             state=s.state[e, obs_idx],
-            actions=s.actions[e, act_idx] * mask.long()[..., None],
+            actions=actions * mask.to(actions.dtype).view(*mask.shape, *([1] * (actions.dim() - 2))),
             rewards=s.rewards[e, act_idx] * mask[..., None],
             terminated=s.terminated[e, act_idx] * mask,
             mask=mask,

@@ -42,7 +42,7 @@ from groundwork.configs import (
 from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
 from locfacmac.envs.registry import env_config, env_spec, make_env
-from locfacmac.learners import learner_kind
+from locfacmac.learners import CONTINUOUS_LEARNERS, learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
 from locfacmac.networks import AGENT_NETS
 from locfacmac.run_logs import check_logger
@@ -129,6 +129,15 @@ class TrainConfig:
     agent_net: str = "gru"  # per-agent actor / Q-net: "gru" (the paper's) or "mlp" (feed-forward)
     gumbel_temperature: float = 1.0
     actor_logit_reg: float = 0.001  # FACMAC's penalty on the actor's squared logits
+    # continuous actions (the deterministic actor-critic learner): Gaussian exploration noise
+    # whose standard deviation, a share of the action bound, anneals like epsilon
+    noise_start: float = 0.3
+    noise_finish: float = 0.05
+    noise_clip: float | None = None  # the exploration noise clipped to this share of the bound; None: not
+    # target policy smoothing (TD3): noise of this standard deviation (share of the bound,
+    # clipped to target_noise_clip) on the target actors' actions; 0: off, as in FACMAC
+    target_noise: float = 0.0
+    target_noise_clip: float = 0.5
 
     # besides metrics.csv: "tensorboard" (events where installed), "wandb" (and a W&B run,
     # offline by default) or "none" (locfacmac.run_logs)
@@ -183,7 +192,19 @@ class TrainConfig:
         for key in ("actor_lr", "critic_lr", "grad_norm_clip", "gumbel_temperature"):
             positive_float(name, key, getattr(self, key))
         nonnegative_float(name, "actor_logit_reg", self.actor_logit_reg)
-        for key in ("gamma", "td_lambda", "target_update_rate", "epsilon_start", "epsilon_finish"):
+        nonnegative_float(name, "target_noise", self.target_noise)
+        positive_float(name, "target_noise_clip", self.target_noise_clip)
+        if self.noise_clip is not None:
+            positive_float(name, "noise_clip", self.noise_clip)
+        for key in (
+            "gamma",
+            "td_lambda",
+            "target_update_rate",
+            "epsilon_start",
+            "epsilon_finish",
+            "noise_start",
+            "noise_finish",
+        ):
             value = getattr(self, key)
             if not is_real(value) or not 0 <= value <= 1 or not math.isfinite(value):
                 raise InvalidInput(f"{name}: {key} must be a number in [0, 1], got {value!r}")
@@ -218,6 +239,15 @@ class TrainConfig:
         plain["partition"] = self.partition.to_plain()
         plain["graph"] = self.graph.to_plain()
         return plain
+
+
+def acting_learner(learner: str, env: str, env_args: dict[str, Any]) -> str:
+    """The learner that trains: ``learner``, or its continuous-action counterpart where the
+    env's ``actions`` setting is "continuous" (a value learner stays itself and is refused
+    when the run is built, ``locfacmac.training.check_action_space``)."""
+    if getattr(env_config(env, **env_args), "actions", "discrete") != "continuous":
+        return learner
+    return CONTINUOUS_LEARNERS.get(learner, learner)
 
 
 def check_device(device: object, owner: str) -> str:
@@ -259,7 +289,8 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
     profile = given.get("profile", "tuned")
     if profile not in PROFILES:
         raise InvalidInput(f"train: profile must be one of {', '.join(PROFILES)}, got {profile!r}")
-    env, learner = env_spec(given["env"]), learner_kind(spec.learner)
+    env = env_spec(given["env"])
+    learner = learner_kind(acting_learner(spec.learner, given["env"], env_args))
     tuned = {**TUNED_DEFAULTS, **learner.tuned_defaults, **env.tuned_defaults} if profile == "tuned" else {}
     layered: dict[str, Any] = {
         **FALLBACK_ENV_DEFAULTS,

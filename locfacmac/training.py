@@ -24,13 +24,21 @@ from groundwork.errors import InvalidInput, TrainingDiverged
 from groundwork.files import writable_dir, write_text
 from groundwork.progress import progress_bar
 from groundwork.tables import read_rows
-from locfacmac.acting import AgentActor, epsilon_at
+from locfacmac.acting import AgentActor, exploration_at
+from locfacmac.algorithms import algorithm
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
 from locfacmac.checkpoint import load_checkpoint, save_checkpoint
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
 from locfacmac.envs.reference import reference_return
-from locfacmac.learners import Learner, TaskSpec, build_learner, learner_state, load_learner_state
+from locfacmac.learners import (
+    CONTINUOUS_LEARNERS,
+    Learner,
+    TaskSpec,
+    build_learner,
+    learner_state,
+    load_learner_state,
+)
 from locfacmac.metrics_log import MetricsLog
 from locfacmac.partition_spec import resolve_graph, resolve_partition
 from locfacmac.run_logs import RunLogs
@@ -92,7 +100,18 @@ def task_spec(env: VecEnv, partition: Partition, neighbourhoods: tuple[tuple[int
         partition.blocks,
         neighbourhoods,
         env.episode_limit,
+        env.action_dim,
+        env.action_bound,
     )
+
+
+def check_action_space(env: VecEnv, alg: str) -> None:
+    """One line where ``alg`` cannot act in ``env``'s action space."""
+    if env.continuous and algorithm(alg).learner not in CONTINUOUS_LEARNERS:
+        raise InvalidInput(
+            f"train: {alg} takes the argmax over a finite set of actions, but {env.name} here has "
+            f"continuous actions ({env.action_text()}): use facmac or locfacmac, or actions='discrete'"
+        )
 
 
 def build_run(config: TrainConfig) -> Run:
@@ -102,6 +121,7 @@ def build_run(config: TrainConfig) -> Run:
     env = make_env(
         config.env, config.num_envs, config.seed, device=device, autoreset_mode="disabled", **config.env_args
     )
+    check_action_space(env, config.alg)
     test_env = make_env(
         config.env,
         config.test_episodes,
@@ -116,7 +136,13 @@ def build_run(config: TrainConfig) -> Run:
     torch.manual_seed(config.seed)  # network initialisation
     learner = build_learner(task, config)
     buffer = EpisodeBuffer(
-        config.buffer_episodes, env.episode_limit, env.n_agents, env.obs_dim, env.state_dim, device=device
+        config.buffer_episodes,
+        env.episode_limit,
+        env.n_agents,
+        env.obs_dim,
+        env.state_dim,
+        device=device,
+        action_dim=env.action_dim,
     )
     generator = torch.Generator().manual_seed(config.seed)  # on the CPU: one random stream on any device
     found = reference_return(config.env, config.env_args)
@@ -176,15 +202,13 @@ def train(
         write_text(out / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
         reset_window(state)
     logs = RunLogs(out, config.logger, config.to_dict(), log.read())
-    actor = AgentActor(run.learner.policy, run.learner.inputs)
+    actor = AgentActor(run.learner.policy, run.learner.inputs, config.noise_clip)
     started = time.perf_counter() - state.wall_s
     bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
     bar.update(min(state.t_env, config.steps))
     try:
         while state.t_env < config.steps:
-            epsilon = epsilon_at(
-                state.t_env, config.epsilon_start, config.epsilon_finish, config.epsilon_anneal_steps
-            )
+            epsilon = exploration_at(config, run.env.continuous, state.t_env)
             actor.reset(config.num_envs)
             batch = collect_episodes(run.env, lambda obs, s, t, e=epsilon: actor(obs, e, run.generator))
             steps = int(batch.mask.sum())

@@ -446,7 +446,7 @@ def run_envs(args: argparse.Namespace) -> None:
             env = make_env(name)
             settings = ", ".join(f"{k}={v!r}" for k, v in vars(env_config(name)).items())
             print(
-                f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.n_actions}, "
+                f"{name}: {spec.summary}\n  agents {env.n_agents}, actions {env.action_text()}, "
                 f"obs_dim {env.obs_dim}, state_dim {env.state_dim}, episode_limit {env.episode_limit}\n"
                 f"  settings: {settings}"
             )

@@ -31,6 +31,7 @@ from locfacmac.algorithms import ALGORITHMS, algorithm
 from locfacmac.envs import env_config, env_spec, make_env
 from locfacmac.partition_spec import resolve_partition
 from locfacmac.train_config import TrainConfig, resolve_train_config
+from locfacmac.training import check_action_space
 from partitioning.proposers import PROPOSERS
 from partitioning.spec import NAMED_SPECS, PartitionSpec
 from studies.presets import PRESETS, preset_names
@@ -237,8 +238,24 @@ class StudyConfig:
                     f"study env {entry.key}: {entry.name} has no known dependency graph to count kappa "
                     "hops on; enable discovery (and partitions.graph: discovered) or set kappas: [0]"
                 )
+            if (
+                self.discovery.enabled
+                and env.continuous
+                and self.discovery.config_for(entry).mode != "rollout"
+            ):
+                raise InvalidInput(
+                    f"study env {entry.key}: {entry.name} has continuous actions, which only the rollout "
+                    "mode of discovery takes; set discovery: {set: {mode: rollout}}"
+                )
             if self.discovery.enabled:
                 self.discovery.config_for(entry)
+            for alg in self.algorithms:
+                try:
+                    check_action_space(env, alg)
+                except InvalidInput as error:
+                    raise InvalidInput(
+                        f"study env {entry.key}: {str(error).removeprefix('train: ')}"
+                    ) from None
             for alg, overrides in ((a, o) for a in self.algorithms for o in self.settings.values()):
                 resolve_train_config(
                     {

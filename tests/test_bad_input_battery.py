@@ -59,6 +59,50 @@ CASES = [
     ),
     ([*T[:1], "--env", "vmas/navigation", "--kappa", "1", "--out", "run"], "has no known dependency graph"),
     (["envs", "step", "--env", "bcn", "--env-arg", "rows=0"], "bcn: rows must be a positive integer"),
+    # continuous actions: what the value learners and the pair critics cannot take
+    (["envs", "step", "--env", "bcn", "--env-arg", 'actions="wavy"'], "bcn: actions must be one of discrete"),
+    (
+        [
+            "train",
+            "--env",
+            "multi_cartpole",
+            "--env-arg",
+            'actions="continuous"',
+            "--alg",
+            "qmix",
+            "--out",
+            "run",
+        ],
+        "qmix takes the argmax over a finite set of actions, but multi_cartpole here has continuous",
+    ),
+    (
+        ["discover", "--env", "bcn", "--env-arg", 'actions="continuous"', "--out", "disc"],
+        "the pair critics take discrete actions only, so use --mode rollout",
+    ),
+    (
+        [
+            "discover",
+            "--env",
+            "bcn",
+            "--env-arg",
+            'actions="continuous"',
+            "--mode",
+            "rollout",
+            "--set",
+            "rollout_samples=0",
+            "--out",
+            "disc",
+        ],
+        "rollout_samples must be a positive integer",
+    ),
+    (
+        [*S, "--preset", "multi_cartpole-continuous", "--set", 'algorithms=["locfacmac", "qmix"]'],
+        "study env carts-6-continuous: qmix takes the argmax over a finite set of actions",
+    ),
+    (
+        [*S, "--preset", "multi_cartpole-continuous", "--set", 'discovery.set={"mode": "batched"}'],
+        "has continuous actions, which only the rollout mode of discovery takes",
+    ),  # fmt: skip
     (["envs", "step", "--env", "bcn", "--env-arg", "rows=2.5"], "bcn: rows must be a positive integer"),
     (["envs", "step", "--env", "bcn", "--env-arg", "overlap=2"], "overlap must be smaller than region_size"),
     (["envs", "step", "--env", "bcn", "--env-arg", "=3"], "expects KEY=VALUE"),

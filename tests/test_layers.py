@@ -26,6 +26,7 @@ RULES = (
             "locfacmac.envs",
             "locfacmac.learners",
             "locfacmac.algorithms",
+            "locfacmac.action_noise",
             "locfacmac.buffer",
             "locfacmac.networks",
             "locfacmac.mixer",

@@ -38,6 +38,14 @@ from groundwork.errors import InvalidInput
 
 AUTORESET_MODES = ("next_step", "same_step", "disabled")
 CLOCKS = ("t", "_ended", "_last_terminated", "_last_truncated")  # per-copy episode bookkeeping
+ACTION_KINDS = ("discrete", "continuous")  # the ``actions`` setting of the envs that offer both
+
+
+def action_kind(owner: str, value: Any) -> str:
+    """``value`` checked as an ``actions`` setting."""
+    if value not in ACTION_KINDS:
+        raise InvalidInput(f"{owner}: actions must be one of {', '.join(ACTION_KINDS)}, got {value!r}")
+    return value
 
 
 class VecEnv(ABC):
@@ -52,7 +60,11 @@ class VecEnv(ABC):
     # own: the ``groups`` partition and the ``auto`` default read it.
     reward_groups: tuple[tuple[int, ...], ...] | None = None
     n_agents: int
-    n_actions: int
+    n_actions: int  # discrete actions 0..n_actions-1 (0 where actions are continuous)
+    # Continuous actions: ``action_dim`` > 0 numbers per agent, each in
+    # [-action_bound, action_bound]; step() clips what lies outside.  0: discrete.
+    action_dim: int = 0
+    action_bound: float = 1.0
     obs_dim: int
     state_dim: int
     episode_limit: int
@@ -144,7 +156,7 @@ class VecEnv(ABC):
         ``rewards`` are the local per-agent rewards; ``rewards.sum(-1)`` is the global
         reward.  What happens to copies whose episode ended is set by ``autoreset_mode``.
         """
-        self._check_actions(actions)
+        actions = self._checked_actions(actions)
         info: dict[str, Any] = {}
         if self.autoreset_mode == "next_step":
             pending = self._ended  # replaced below, never written in place
@@ -212,15 +224,44 @@ class VecEnv(ABC):
         for name, axis in self.copy_state.items():
             setattr(self, name, snap[name].movedim(0, axis).clone().contiguous())
 
+    @property
+    def continuous(self) -> bool:
+        """Whether actions are vectors of ``action_dim`` numbers rather than integers."""
+        return self.action_dim > 0
+
+    def action_text(self) -> str:
+        """The action space in words, for listings and errors."""
+        if self.continuous:
+            b = self.action_bound
+            return f"continuous, {self.action_dim} per agent in [{-b:g}, {b:g}]"
+        return f"{self.n_actions} discrete"
+
     def random_actions(self, generator: torch.Generator | None = None) -> Tensor:
-        """Uniform random actions ``[B, N]`` (int64) from ``generator`` (default: the env's)."""
-        return torch.randint(
-            0,
-            self.n_actions,
-            (self.num_envs, self.n_agents),
-            generator=generator or self.generator,
-            device=self.device,
+        """Uniform random actions from ``generator`` (default: the env's): ``[B, N]`` int64,
+        or ``[B, N, action_dim]`` float32 uniform in the bounds where actions are continuous."""
+        generator = generator or self.generator
+        shape = (self.num_envs, self.n_agents)
+        if self.continuous:
+            u = torch.rand(*shape, self.action_dim, generator=generator, device=generator.device)
+            return ((2 * u - 1) * self.action_bound).to(self.device)
+        return torch.randint(0, self.n_actions, shape, generator=generator, device=generator.device).to(
+            self.device
         )
+
+    def _checked_actions(self, actions: Tensor) -> Tensor:
+        """``actions`` as :meth:`_advance` takes them, or one clear error."""
+        if not self.continuous:
+            self._check_actions(actions)
+            return actions
+        expected = (self.num_envs, self.n_agents, self.action_dim)
+        if tuple(actions.shape) != expected or not actions.is_floating_point():
+            raise InvalidInput(
+                f"{self.name}: continuous actions must be a float tensor of shape {list(expected)}, "
+                f"got {actions.dtype} {list(actions.shape)}"
+            )
+        if not bool(torch.isfinite(actions).all()):
+            raise InvalidInput(f"{self.name}: actions must be finite numbers, got NaN or infinity")
+        return actions.float().clamp(-self.action_bound, self.action_bound)
 
     def _check_actions(self, actions: Tensor) -> None:
         expected = (self.num_envs, self.n_agents)

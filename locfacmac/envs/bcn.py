@@ -12,7 +12,10 @@ terminate earlier.
 Motion is the particle dynamics of the multi-agent particle environments: velocity
 damped by 0.25 per step, an acceleration of ``accel`` along the chosen axis, speed capped
 at ``max_speed``, dt 0.1.  Five actions: 0 stay, 1 -x, 2 +x, 3 -y, 4 +y.  A robot that
-meets its region's wall stops along that axis: robots never leave their regions.
+meets its region's wall stops along that axis: robots never leave their regions.  With
+``actions="continuous"`` each robot takes a 2-D velocity command (vx, vy), each in
+[-max_speed, max_speed], which becomes its velocity for the step after being scaled down
+to at most ``max_speed`` in length (no damping or acceleration in between).
 
 Observation of robot i (positions relative to robot i, in units of ``region_size``):
 own position relative to its region's centre, own velocity, own landmark, and for each
@@ -34,7 +37,7 @@ from torch import Tensor
 
 from groundwork.configs import nonnegative_float, positive_float, positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs.base import VecEnv
+from locfacmac.envs.base import VecEnv, action_kind
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
 
 DT = 0.1
@@ -65,9 +68,11 @@ class BCNConfig:
     robot_radius: float = 0.05
     collision_penalty: float = 0.0
     episode_limit: int = 50
+    actions: str = "discrete"  # or "continuous": a 2-D velocity command
 
     def validate(self) -> None:
         owner = "bcn"
+        action_kind(owner, self.actions)
         positive_int(owner, "rows", self.rows)
         positive_int(owner, "cols", self.cols)
         size = positive_float(owner, "region_size", self.region_size)
@@ -104,6 +109,8 @@ class BCN(VecEnv):
         R, C = config.rows, config.cols
         N = self.n_agents = R * C
         self.episode_limit = config.episode_limit
+        if config.actions == "continuous":
+            self.n_actions, self.action_dim, self.action_bound = 0, 2, config.max_speed
         self.obs_dim = 6 + 5 * len(NEIGHBOUR_OFFSETS)
         self.state_dim = 6 * N
         dev = self.device
@@ -180,11 +187,14 @@ class BCN(VecEnv):
     def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
         cfg = self.config
         x, y, vx, vy, lx, ly = self._s.unbind(1)
-        push = cfg.accel * DT
-        ax = (actions == 2).float() - (actions == 1).float()
-        ay = (actions == 4).float() - (actions == 3).float()
-        new_vx = vx * (1 - DAMPING) + ax * push
-        new_vy = vy * (1 - DAMPING) + ay * push
+        if self.continuous:  # the command is the velocity
+            new_vx, new_vy = actions[..., 0], actions[..., 1]
+        else:
+            push = cfg.accel * DT
+            ax = (actions == 2).float() - (actions == 1).float()
+            ay = (actions == 4).float() - (actions == 3).float()
+            new_vx = vx * (1 - DAMPING) + ax * push
+            new_vy = vy * (1 - DAMPING) + ay * push
         speed2 = new_vx * new_vx + new_vy * new_vy
         scale = cfg.max_speed * torch.rsqrt(speed2.clamp_min(cfg.max_speed**2))
         new_vx, new_vy = new_vx * scale, new_vy * scale
@@ -372,7 +382,8 @@ def reference_policy(env: BCN, braking: float = 0.1) -> Callable[[Tensor], Tenso
     """Each robot takes the push whose predicted position ``braking`` seconds after the next
     step is nearest its own landmark (every landmark lies in its robot's region, so all of
     them can be covered at once).  Over 512 episodes (seed 0) braking 0 and 0.1 score alike
-    (414.5), 0.3 406.7, 0.5 334.8."""
+    (414.5), 0.3 406.7, 0.5 334.8.  With continuous actions it commands the velocity that
+    reaches the landmark in one step, which the env scales down to the maximum speed."""
     cfg = env.config
     moves = torch.tensor(MOVES, device=env.device)  # [5, 2]
     push = cfg.accel * DT
@@ -380,6 +391,9 @@ def reference_policy(env: BCN, braking: float = 0.1) -> Callable[[Tensor], Tenso
     def act(obs: Tensor) -> Tensor:
         robots = env.physics_state  # [B, N, 4]: x, y, vx, vy
         pos, vel, mark = robots[..., :2], robots[..., 2:], env.landmarks  # [B, N, 2]
+        if env.continuous:  # straight at the landmark, arriving within the step where it can
+            v = (mark - pos) / DT
+            return v * (cfg.max_speed / v.norm(dim=-1, keepdim=True).clamp_min(1e-9)).clamp(max=1.0)
         v = vel[:, :, None] * (1 - DAMPING) + moves * push  # [B, N, 5, 2]: each push's next velocity
         speed = v.norm(dim=-1, keepdim=True).clamp_min(1e-9)
         v = v * (cfg.max_speed / speed).clamp(max=1.0)

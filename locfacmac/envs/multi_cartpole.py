@@ -19,6 +19,9 @@ has failed and is truncated at ``episode_limit``.
 
 Observation of cart i: displacement from its rest position, cart velocity, pole angle,
 pole angular velocity, and a 0/1 "pole up" flag; the global state is all of them.
+
+With ``actions="continuous"`` each cart takes one number in [-1, 1], the force as a
+fraction of the push (+1 is 10 N to the right); values outside are clipped.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from torch import Tensor
 
 from groundwork.configs import nonnegative_float, positive_float, positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs.base import VecEnv
+from locfacmac.envs.base import VecEnv, action_kind
 from locfacmac.envs.drawing import colour, figure_to_array, new_figure
 
 GRAVITY = 9.8
@@ -100,9 +103,11 @@ class MultiCartPoleConfig:
     spring_k: float = 10.0
     spacing: float = 1.0
     episode_limit: int = 300
+    actions: str = "discrete"  # or "continuous": a force in [-1, 1] times the push
 
     def validate(self) -> None:
         owner = "multi_cartpole"
+        action_kind(owner, self.actions)
         positive_int(owner, "n_agents", self.n_agents)
         nonnegative_float(owner, "spring_k", self.spring_k)
         positive_float(owner, "spacing", self.spacing)
@@ -140,6 +145,8 @@ class MultiCartPole(VecEnv):
         self.config = config
         N = self.n_agents = config.n_agents
         self.episode_limit = config.episode_limit
+        if config.actions == "continuous":
+            self.n_actions, self.action_dim, self.action_bound = 0, 1, 1.0
         self.obs_dim = 5
         self.state_dim = N * self.obs_dim
         dev = self.device
@@ -185,7 +192,7 @@ class MultiCartPole(VecEnv):
 
     def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
         x, x_dot, theta, theta_dot = self._s
-        push = (2 * actions - 1).float() * FORCE  # [B, N]
+        push = (actions[..., 0] if self.continuous else (2 * actions - 1).float()) * FORCE  # [B, N]
         x_acc, theta_acc = cartpole_accelerations(push + self.spring_forces(x), theta, theta_dot)
         new_x, new_theta = x + DT * x_dot, theta + DT * theta_dot
         off_track = (new_x <= -self.spacing) | (new_x >= self.n_agents * self.spacing)
@@ -275,11 +282,14 @@ def cartpole_gain(spring_k: float) -> np.ndarray:
 
 def reference_policy(env: MultiCartPole) -> Callable[[Tensor], Tensor]:
     """Each cart pushes with the sign of the LQR force of its own observation, the springs of
-    its neighbours being its disturbance (it balances every pole for all 300 steps)."""
+    its neighbours being its disturbance (it balances every pole for all 300 steps).  With
+    continuous actions it applies the LQR force itself, clipped to the push."""
     gain = torch.tensor(cartpole_gain(env.config.spring_k), dtype=torch.float32, device=env.device)
 
     def act(obs: Tensor) -> Tensor:
         force = -(obs[..., :4] @ gain)  # [B, N]: displacement, x_dot, theta, theta_dot
+        if env.continuous:
+            return (force / FORCE).clamp(-1.0, 1.0)[..., None]  # [B, N, 1]
         return (force > 0).long()  # 1 pushes right
 
     return act

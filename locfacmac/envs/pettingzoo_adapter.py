@@ -35,14 +35,20 @@ class PettingZooEnv(ParallelEnv):
         self.observation_spaces = {
             a: spaces.Box(shape=(self.env.obs_dim,), **box) for a in self.possible_agents
         }
-        self.action_spaces = {a: spaces.Discrete(self.env.n_actions) for a in self.possible_agents}
+        env = self.env
+        if env.continuous:
+            b = env.action_bound
+            space = spaces.Box(low=-b, high=b, shape=(env.action_dim,), dtype=np.float32)
+        else:
+            space = spaces.Discrete(env.n_actions)
+        self.action_spaces = {a: space for a in self.possible_agents}
         self.state_space = spaces.Box(shape=(self.env.state_dim,), **box)
         self._state = np.zeros(self.env.state_dim, dtype=np.float32)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self.observation_spaces[agent]
 
-    def action_space(self, agent: str) -> spaces.Discrete:
+    def action_space(self, agent: str) -> spaces.Space:
         return self.action_spaces[agent]
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -51,11 +57,18 @@ class PettingZooEnv(ParallelEnv):
         self._state = state[0].numpy()
         return self._per_agent(obs[0]), {a: {} for a in self.agents}
 
-    def step(self, actions: dict[str, int]):
-        chosen = torch.zeros(1, self.env.n_agents, dtype=torch.long)
-        for i, agent in enumerate(self.possible_agents):
-            if agent in actions:
-                chosen[0, i] = int(actions[agent])
+    def step(self, actions: dict[str, Any]):
+        env = self.env
+        if env.continuous:
+            chosen = torch.zeros(1, env.n_agents, env.action_dim)
+            for i, agent in enumerate(self.possible_agents):
+                if agent in actions:
+                    chosen[0, i] = torch.as_tensor(np.asarray(actions[agent], dtype=np.float32).reshape(-1))
+        else:
+            chosen = torch.zeros(1, env.n_agents, dtype=torch.long)
+            for i, agent in enumerate(self.possible_agents):
+                if agent in actions:
+                    chosen[0, i] = int(actions[agent])
         obs, state, rewards, terminated, truncated, _ = self.env.step(chosen)
         live = self.agents
         self._state = state[0].numpy()

@@ -59,7 +59,7 @@ def tour(
         lines += [
             f"## {name}: {spec.summary}",
             "",
-            f"- agents {env.n_agents}, actions {env.n_actions}, obs_dim {env.obs_dim}, "
+            f"- agents {env.n_agents}, actions {env.action_text()}, obs_dim {env.obs_dim}, "
             f"state_dim {env.state_dim}, episode_limit {env.episode_limit}",
             f"- random policy over {stats.episodes} episodes ({num_envs} copies): mean return "
             f"{stats.mean_return:.2f}, mean length {stats.mean_length:.1f}, "

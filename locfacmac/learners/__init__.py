@@ -16,6 +16,7 @@ from groundwork.configs import config_from_fields, lookup
 from locfacmac.algorithms import algorithm
 from locfacmac.learners.actor_critic import ActorCriticConfig, ActorCriticLearner
 from locfacmac.learners.common import LearnerConfig, TaskSpec
+from locfacmac.learners.deterministic import DeterministicActorCriticLearner, DeterministicConfig
 from locfacmac.learners.protocol import Learner
 from locfacmac.learners.value import ValueConfig, ValueLearner
 
@@ -43,7 +44,19 @@ LEARNERS: dict[str, LearnerKind] = {
     "actor_critic": LearnerKind(
         ActorCriticConfig, ActorCriticLearner, {"target_update_rate": 0.5}, {"monotonic_mixer": False}
     ),
+    # facmac and locfacmac where actions are continuous.  A slower target than the discrete
+    # learner's: on 2 continuous carts (60k steps, seeds 0-2) rate 0.05 reached greedy
+    # returns of 396 / 350 / 226 of 600, rate 0.5 274 / 120 / 410 (BENCHMARKS.md)
+    "deterministic": LearnerKind(
+        DeterministicConfig,
+        DeterministicActorCriticLearner,
+        {"target_update_rate": 0.05},
+        {"monotonic_mixer": False},
+    ),
 }
+# The learner an algorithm's actor-critic learner becomes where actions are continuous;
+# the value learners need a finite argmax and have none (locfacmac.training.check_action_space).
+CONTINUOUS_LEARNERS = {"actor_critic": "deterministic"}
 
 
 def learner_kind(name: str) -> LearnerKind:
@@ -53,7 +66,7 @@ def learner_kind(name: str) -> LearnerKind:
 def build_learner(task: TaskSpec, config: Any) -> Learner:
     """The learner of ``config.alg`` (a ``TrainConfig``), built from the fields it reads."""
     spec = algorithm(config.alg)
-    kind = learner_kind(spec.learner)
+    kind = learner_kind(CONTINUOUS_LEARNERS[spec.learner] if task.continuous else spec.learner)
     mixer = "nonmonotonic" if spec.mixer == "qmix" and not config.monotonic_mixer else spec.mixer
     return kind.learner_class(task, config_from_fields(kind.config_class, config, mixer=mixer))
 
@@ -74,6 +87,7 @@ def load_learner_state(learner: Learner, state: dict[str, Any], weights_only: bo
 
 
 __all__ = [
+    "CONTINUOUS_LEARNERS",
     "LEARNERS",
     "ActorCriticLearner",
     "Learner",

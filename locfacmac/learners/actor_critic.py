@@ -9,6 +9,10 @@ optimiser:
   actors' greedy actions;
 * actors: ``-E[sum_J Q_J(s, pi(tau))]`` with the current actors' actions drawn by
   straight-through Gumbel-softmax, so dQ_J/da flows back into every actor in N_kappa(J).
+
+How actions are represented (what the critics read of a taken action, what the actors
+give them, what the targets are valued at) is three methods, which the deterministic
+learner for continuous actions (``locfacmac.learners.deterministic``) replaces.
 """
 
 from __future__ import annotations
@@ -42,7 +46,7 @@ class ActorCriticConfig(LearnerConfig):
     critic_hidden: int
     critic_last_action: bool  # critics see the last action (and id) as the actors do
     gumbel_temperature: float
-    actor_logit_reg: float  # FACMAC's penalty on the actor's squared logits
+    actor_logit_reg: float  # FACMAC's penalty on the actor's squared logits (outputs, before any tanh)
 
 
 class ActorCriticLearner:
@@ -50,7 +54,7 @@ class ActorCriticLearner:
 
     def __init__(self, task: TaskSpec, config: ActorCriticConfig) -> None:
         self.task, self.config = task, config
-        N, A = task.n_agents, task.n_actions
+        N, A = task.n_agents, task.action_width
         self.inputs = task.inputs(config.agent_id, config.time_input)
         self.time_limit = task.episode_limit if self.inputs.time_dim else 0  # see td_targets
         self.policy = make_agents(config.agent_net, N, self.inputs.dim, A, config.hidden, config.share_params)
@@ -82,7 +86,6 @@ class ActorCriticLearner:
 
     def update(self, batch: EpisodeBatch, generator: torch.Generator) -> dict[str, float]:
         c = self.config
-        A = self.task.n_actions
         steps = Steps.of(batch.mask)
         inputs = self.inputs.episodes(
             batch.obs, batch.actions, batch.start, batch.prev_action
@@ -93,15 +96,15 @@ class ActorCriticLearner:
             self.inputs.episode_states(batch.state, batch.start), steps.taken
         )  # [V, S (+ time)]
 
-        taken = F.one_hot(steps.rows(batch.actions, steps.taken_flat), A).to(obs.dtype)  # [V, N, A]
+        taken = self.taken_actions(steps.rows(batch.actions, steps.taken_flat), obs.dtype)  # [V, N, A]
         q_blocks = self.mixer(self.critic(obs, taken), state)  # [V, K]
-        targets = steps.rows(self.targets(batch, steps, inputs), steps.taken_flat)  # [V, K]
+        targets = steps.rows(self.targets(batch, steps, inputs, generator), steps.taken_flat)  # [V, K]
         critic_loss = self.critics.step(
             block_td_loss(q_blocks, targets, c.optimistic_weight, weights), "the critic loss"
         )
 
         logits = agent_rows(self.policy, inputs, batch.input_lengths, steps.taken)  # [V, N, A]
-        actions = straight_through_gumbel(logits, c.gumbel_temperature, generator)
+        actions = self.actor_actions(logits, generator)
         objective = weighted_mean(
             self.mixer(self.critic(obs, actions), state).sum(-1), weights
         )  # E[sum_J Q_J]
@@ -115,19 +118,33 @@ class ActorCriticLearner:
             "q_mean": float(q_blocks.detach().mean()),
         }
 
+    def taken_actions(self, actions: Tensor, dtype: torch.dtype) -> Tensor:
+        """What the critics read of the actions in the batch: ``[V, N] -> [V, N, A]`` one-hot."""
+        return F.one_hot(actions, self.task.n_actions).to(dtype)
+
+    def actor_actions(self, out: Tensor, generator: torch.Generator) -> Tensor:
+        """The current actors' actions as the critics read them, differentiable in ``out``."""
+        return straight_through_gumbel(out, self.config.gumbel_temperature, generator)
+
+    def target_actions(self, out: Tensor, generator: torch.Generator | None) -> Tensor:
+        """The target actors' actions the targets are valued at: their greedy one-hot."""
+        return F.one_hot(out.argmax(-1), self.task.n_actions).to(out.dtype)
+
     @torch.no_grad()
-    def targets(self, batch: EpisodeBatch, steps: Steps, inputs: Tensor) -> Tensor:
-        """Per-block TD(lambda) targets ``[B, T, K]`` valued at the target actors' greedy actions."""
+    def targets(
+        self, batch: EpisodeBatch, steps: Steps, inputs: Tensor, generator: torch.Generator | None = None
+    ) -> Tensor:
+        """Per-block TD(lambda) targets ``[B, T, K]`` valued at the target actors' actions."""
         policy, critic, mixer = (
             self.actors.targets["policy"],
             self.critics.targets["critic"],
             self.critics.targets["mixer"],
         )
         logits = agent_rows(policy, inputs, batch.input_lengths, steps.reached)  # [R, N, A]
-        greedy = F.one_hot(logits.argmax(-1), self.task.n_actions).to(logits.dtype)
+        chosen = self.target_actions(logits, generator)
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.reached)
         state = steps.rows(self.inputs.episode_states(batch.state, batch.start), steps.reached)
-        values = steps.padded(mixer(critic(obs, greedy), state))  # [B, T+1, K]
+        values = steps.padded(mixer(critic(obs, chosen), state))  # [B, T+1, K]
         return td_targets(batch, values, self.member, self.config, self.time_limit)
 
     def critic_inputs(self, batch: EpisodeBatch, inputs: Tensor) -> Tensor:

@@ -30,10 +30,26 @@ class TaskSpec:
     blocks: tuple[tuple[int, ...], ...]
     neighbourhoods: tuple[tuple[int, ...], ...]  # N_kappa(J), one per block
     episode_limit: int = 0  # steps per episode at most (the time inputs' range)
+    # continuous actions: ``action_dim`` numbers per agent in [-action_bound, action_bound]
+    # (``n_actions`` is 0); 0 for discrete actions
+    action_dim: int = 0
+    action_bound: float = 1.0
+
+    @property
+    def continuous(self) -> bool:
+        return self.action_dim > 0
+
+    @property
+    def action_width(self) -> int:
+        """Numbers per agent that stand for an action: one-hot width or ``action_dim``."""
+        return self.action_dim if self.continuous else self.n_actions
 
     def inputs(self, agent_id: bool, time: str) -> InputSpec:
         """What the per-agent networks read (``locfacmac.learners.inputs``)."""
-        return InputSpec(self.obs_dim, self.n_agents, self.n_actions, self.episode_limit, agent_id, time)
+        bound = self.action_bound if self.continuous else 0.0
+        return InputSpec(
+            self.obs_dim, self.n_agents, self.action_width, self.episode_limit, agent_id, time, bound
+        )
 
 
 @dataclass(frozen=True)

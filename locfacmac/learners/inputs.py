@@ -31,6 +31,19 @@ class InputSpec:
     episode_limit: int
     agent_id: bool = False
     time: str = "none"
+    # > 0: actions are ``n_actions`` numbers in [-action_bound, action_bound], read as
+    # themselves over the bound; 0: discrete actions, read one-hot
+    action_bound: float = 0.0
+
+    @property
+    def continuous(self) -> bool:
+        return self.action_bound > 0
+
+    def encoded(self, actions: Tensor, dtype: torch.dtype) -> Tensor:
+        """Actions as the nets read them: one-hot ``[..., A]``, or over the bound ``[..., D]``."""
+        if self.continuous:
+            return (actions / self.action_bound).to(dtype)
+        return F.one_hot(actions, self.n_actions).to(dtype)
 
     def __post_init__(self) -> None:
         if self.time not in TIME_INPUTS:
@@ -68,11 +81,14 @@ class InputSpec:
         """Runs of steps: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, dim]``.
 
         Whole episodes start at t = 0 with no last action; pieces of episodes start at
-        ``start [B]`` after ``prev [B, N]`` (-1 where the piece starts its episode)."""
+        ``start [B]`` after ``prev [B, N]`` (-1 where the piece starts its episode; with
+        continuous actions ``actions [B, T, N, D]`` and ``prev [B, N, D]``, zeros there)."""
         B, T1, N, _ = obs.shape
         last = obs.new_zeros(B, T1, N, self.n_actions)  # [B, T+1, N, A]
-        last[:, 1:] = F.one_hot(actions, self.n_actions).to(obs.dtype)
-        if prev is not None:
+        last[:, 1:] = self.encoded(actions, obs.dtype)
+        if prev is not None and self.continuous:  # zeros where the piece starts its episode
+            last[:, 0] = self.encoded(prev, obs.dtype)
+        elif prev is not None:
             last[:, 0] = F.one_hot(prev.clamp(min=0), self.n_actions).to(obs.dtype) * (prev >= 0)[..., None]
         parts = [obs, last]
         if self.agent_id:
@@ -88,7 +104,7 @@ class InputSpec:
         last = (
             obs.new_zeros(B, N, self.n_actions)
             if last_actions is None
-            else F.one_hot(last_actions, self.n_actions).to(obs.dtype)
+            else self.encoded(last_actions, obs.dtype)
         )
         parts = [obs, last]
         if self.agent_id:
