@@ -6,7 +6,7 @@ epsilon replaced by a uniform random action.  Epsilon anneals linearly (paper's 
 Where actions are continuous the net's outputs pass through tanh, scaled to the bounds,
 and Gaussian noise explores instead: ``epsilon`` is then its standard deviation as a
 share of the bound (``TrainConfig.noise_start`` to ``noise_finish``), clipped to
-``noise_clip`` where one is set.
+``noise_clip`` where it is above 0.
 """
 
 from __future__ import annotations
@@ -56,9 +56,11 @@ class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
     step of its episode (episodes start together at :meth:`reset`)."""
 
-    def __init__(self, net: AgentNet, inputs: InputSpec, noise_clip: float | None = None) -> None:
+    def __init__(self, net: AgentNet, inputs: InputSpec, noise_clip: float = 0.0) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
-        self.noise_clip = noise_clip  # continuous actions: the exploration noise's clip (share of the bound)
+        self.noise_clip = (
+            noise_clip  # continuous actions: the exploration noise's clip (share of the bound; 0: none)
+        )
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
         self.t: Tensor | None = None
@@ -81,7 +83,7 @@ class AgentActor:
             b = self.inputs.action_bound
             actions = bounded(out, b)
             if epsilon > 0:
-                clip = None if self.noise_clip is None else self.noise_clip * b
+                clip = self.noise_clip * b if self.noise_clip > 0 else None
                 noise = gaussian_noise(actions.shape, epsilon * b, clip, generator, actions.device)
                 actions = (actions + noise).clamp(-b, b)
             self.last = actions

@@ -133,7 +133,7 @@ class TrainConfig:
     # whose standard deviation, a share of the action bound, anneals like epsilon
     noise_start: float = 0.3
     noise_finish: float = 0.05
-    noise_clip: float | None = None  # the exploration noise clipped to this share of the bound; None: not
+    noise_clip: float = 0.0  # the exploration noise clipped to this share of the bound; 0: not clipped
     # target policy smoothing (TD3): noise of this standard deviation (share of the bound,
     # clipped to target_noise_clip) on the target actors' actions; 0: off, as in FACMAC
     target_noise: float = 0.0
@@ -194,8 +194,7 @@ class TrainConfig:
         nonnegative_float(name, "actor_logit_reg", self.actor_logit_reg)
         nonnegative_float(name, "target_noise", self.target_noise)
         positive_float(name, "target_noise_clip", self.target_noise_clip)
-        if self.noise_clip is not None:
-            positive_float(name, "noise_clip", self.noise_clip)
+        nonnegative_float(name, "noise_clip", self.noise_clip)
         for key in (
             "gamma",
             "td_lambda",

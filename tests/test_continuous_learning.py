@@ -117,7 +117,7 @@ def test_the_value_learners_refuse_continuous_actions_in_one_line(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-@pytest.mark.parametrize("bad", ["noise_start=1.5", "noise_clip=0", "target_noise=-1"])
+@pytest.mark.parametrize("bad", ["noise_start=1.5", "noise_clip=-0.1", "target_noise=-1"])
 def test_bad_noise_settings_are_one_line(tmp_path, bad):
     result = subprocess.run(
         [*CLI, "--set", bad, "--out", str(tmp_path / "run")],
