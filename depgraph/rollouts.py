@@ -15,10 +15,11 @@ bcn, where a neighbour changes i's return in only 1-5% of states (see BENCHMARKS
 
 For one j, ``worlds`` random continuations are run from each state; in them agent i's
 first action takes each value equally often, so q_i^j(s, v, a_j) is the mean over the
-worlds where a_i = v, and the max over v follows.  With continuous actions, the values compared are ``samples`` actions drawn uniformly in the
-bounds for each state and agent: q_i^j(s, v, c) for the sampled v of a_i and c of a_j, so
-xi is the max over the sampled a_i of the variance over the sampled a_j.  Needs a simulator whose copies can
-be saved and restored (``VecEnv.snapshot``/``restore``), which all built-in envs are.
+worlds where a_i = v, and the max over v follows.  With continuous actions, the values
+compared are ``samples`` actions drawn uniformly in the bounds for each state and agent:
+q_i^j(s, v, c) for the sampled v of a_i and c of a_j, so xi is the max over the sampled
+a_i of the variance over the sampled a_j.  Needs a simulator whose copies can be saved
+and restored (``VecEnv.snapshot``/``restore``), which all built-in envs are.
 """
 
 from __future__ import annotations
@@ -150,10 +151,8 @@ def intervened_returns(
     """
     N, A = env.n_agents, action_choices(env, samples)
     dev = env.device
-    candidates = None  # continuous: the values each agent's first action chooses among
-    if env.continuous:
-        u = torch.rand(S, N, A, env.action_dim, generator=generator, device=generator.device)
-        candidates = ((2 * u - 1) * env.action_bound).to(dev)
+    # continuous: the values each agent's first action chooses among
+    candidates = env.uniform_actions((S, N, A), generator) if env.continuous else None
     first = (
         torch.argsort(torch.rand(S, N, worlds, generator=generator, device=generator.device), -1)
         .remainder_(A)
@@ -167,8 +166,9 @@ def intervened_returns(
             choice[..., j] = torch.arange(A, device=dev)
             actions = first_step_actions(env, choice, candidates)
         elif env.continuous:  # the same draw for every a_j: the copies of one world differ only in a_j
-            u = torch.rand(S, worlds, 1, N, env.action_dim, generator=generator, device=generator.device)
-            actions = ((2 * u - 1) * env.action_bound).to(dev).expand(S, worlds, A, N, env.action_dim)
+            actions = env.uniform_actions((S, worlds, 1, N), generator).expand(
+                S, worlds, A, N, env.action_dim
+            )
         else:
             actions = (
                 torch.randint(0, A, (S, worlds, 1, N), generator=generator, device=generator.device)

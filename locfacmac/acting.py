@@ -58,9 +58,8 @@ class AgentActor:
 
     def __init__(self, net: AgentNet, inputs: InputSpec, noise_clip: float = 0.0) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
-        self.noise_clip = (
-            noise_clip  # continuous actions: the exploration noise's clip (share of the bound; 0: none)
-        )
+        # continuous actions: the exploration noise's clip (share of the bound; 0: none)
+        self.noise_clip = noise_clip
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
         self.t: Tensor | None = None

@@ -240,15 +240,13 @@ class StudyConfig:
                 )
             if (
                 self.discovery.enabled
-                and env.continuous
                 and self.discovery.config_for(entry).mode != "rollout"
+                and env.continuous
             ):
                 raise InvalidInput(
                     f"study env {entry.key}: {entry.name} has continuous actions, which only the rollout "
                     "mode of discovery takes; set discovery: {set: {mode: rollout}}"
                 )
-            if self.discovery.enabled:
-                self.discovery.config_for(entry)
             for alg in self.algorithms:
                 try:
                     check_action_space(env, alg)

@@ -242,17 +242,21 @@ class VecEnv(ABC):
         generator = generator or self.generator
         shape = (self.num_envs, self.n_agents)
         if self.continuous:
-            u = torch.rand(*shape, self.action_dim, generator=generator, device=generator.device)
-            return ((2 * u - 1) * self.action_bound).to(self.device)
+            return self.uniform_actions(shape, generator)
         return torch.randint(0, self.n_actions, shape, generator=generator, device=generator.device).to(
             self.device
         )
 
+    def uniform_actions(self, shape: tuple[int, ...], generator: torch.Generator) -> Tensor:
+        """Continuous actions ``[*shape, action_dim]`` uniform in the bounds, drawn where
+        ``generator`` lives (one stream on any device) and put on the env's device."""
+        u = torch.rand(*shape, self.action_dim, generator=generator, device=generator.device)
+        return ((2 * u - 1) * self.action_bound).to(self.device)
+
     def _checked_actions(self, actions: Tensor) -> Tensor:
         """``actions`` as :meth:`_advance` takes them, or one clear error."""
         if not self.continuous:
-            self._check_actions(actions)
-            return actions
+            return self._checked_discrete(actions)
         expected = (self.num_envs, self.n_agents, self.action_dim)
         if tuple(actions.shape) != expected or not actions.is_floating_point():
             raise InvalidInput(
@@ -263,7 +267,7 @@ class VecEnv(ABC):
             raise InvalidInput(f"{self.name}: actions must be finite numbers, got NaN or infinity")
         return actions.float().clamp(-self.action_bound, self.action_bound)
 
-    def _check_actions(self, actions: Tensor) -> None:
+    def _checked_discrete(self, actions: Tensor) -> Tensor:
         expected = (self.num_envs, self.n_agents)
         if tuple(actions.shape) != expected or actions.dtype != torch.long:
             raise InvalidInput(
@@ -276,3 +280,4 @@ class VecEnv(ABC):
                 f"{self.name}: actions must lie in 0..{self.n_actions - 1}, "
                 f"got values in {int(low)}..{int(high)}"
             )
+        return actions

@@ -59,16 +59,13 @@ class PettingZooEnv(ParallelEnv):
 
     def step(self, actions: dict[str, Any]):
         env = self.env
-        if env.continuous:
-            chosen = torch.zeros(1, env.n_agents, env.action_dim)
-            for i, agent in enumerate(self.possible_agents):
-                if agent in actions:
-                    chosen[0, i] = torch.as_tensor(np.asarray(actions[agent], dtype=np.float32).reshape(-1))
-        else:
-            chosen = torch.zeros(1, env.n_agents, dtype=torch.long)
-            for i, agent in enumerate(self.possible_agents):
-                if agent in actions:
-                    chosen[0, i] = int(actions[agent])
+        shape, dtype = ((env.action_dim,), torch.float32) if env.continuous else ((), torch.long)
+        chosen = torch.zeros(1, env.n_agents, *shape, dtype=dtype)
+        for i, agent in enumerate(self.possible_agents):
+            if agent in actions:
+                chosen[0, i] = torch.as_tensor(np.asarray(actions[agent]), dtype=chosen.dtype).reshape(
+                    chosen.shape[2:]
+                )
         obs, state, rewards, terminated, truncated, _ = self.env.step(chosen)
         live = self.agents
         self._state = state[0].numpy()

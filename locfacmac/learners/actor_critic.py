@@ -11,8 +11,9 @@ optimiser:
   straight-through Gumbel-softmax, so dQ_J/da flows back into every actor in N_kappa(J).
 
 How actions are represented (what the critics read of a taken action, what the actors
-give them, what the targets are valued at) is three methods, which the deterministic
-learner for continuous actions (``locfacmac.learners.deterministic``) replaces.
+give them, what the targets are valued at) is three methods; the deterministic learner
+for continuous actions (``locfacmac.learners.deterministic``) replaces the last two, and
+the first follows ``InputSpec.encoded``.
 """
 
 from __future__ import annotations
@@ -119,8 +120,9 @@ class ActorCriticLearner:
         }
 
     def taken_actions(self, actions: Tensor, dtype: torch.dtype) -> Tensor:
-        """What the critics read of the actions in the batch: ``[V, N] -> [V, N, A]`` one-hot."""
-        return F.one_hot(actions, self.task.n_actions).to(dtype)
+        """What the critics read of the actions in the batch, as the actors read their last
+        action: ``[V, N] -> [V, N, A]`` one-hot (``[V, N, D]`` over the bound, continuous)."""
+        return self.inputs.encoded(actions, dtype)
 
     def actor_actions(self, out: Tensor, generator: torch.Generator) -> Tensor:
         """The current actors' actions as the critics read them, differentiable in ``out``."""

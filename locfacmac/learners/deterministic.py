@@ -29,9 +29,8 @@ from locfacmac.learners.actor_critic import ActorCriticConfig, ActorCriticLearne
 
 @dataclass(frozen=True)
 class DeterministicConfig(ActorCriticConfig):
-    target_noise: (
-        float  # target policy smoothing: std of the noise on the target actions (share of the bound)
-    )
+    # target policy smoothing: std of the noise on the target actions (share of the bound)
+    target_noise: float
     target_noise_clip: float
 
 
@@ -39,9 +38,6 @@ class DeterministicActorCriticLearner(ActorCriticLearner):
     """Deterministic actors on continuous actions; critics, mixers and losses as in the parent."""
 
     config: DeterministicConfig
-
-    def taken_actions(self, actions: Tensor, dtype: torch.dtype) -> Tensor:
-        return self.inputs.encoded(actions, dtype)  # [V, N, D] in [-1, 1]
 
     def actor_actions(self, out: Tensor, generator: torch.Generator) -> Tensor:
         return torch.tanh(out)
