@@ -8,6 +8,12 @@ learners and that one pair's critic, for the same number of env steps (and so th
 number of updates per pair); it is kept for comparison.  ``rollout`` mode measures the
 same xi on the simulator itself, by counterfactual rollouts, with no critics to learn
 (``depgraph.rollouts``).
+
+On continuous actions the pair critics take the action pair as inputs
+(``depgraph.pair_critics.ContinuousPairCritics``) and xi's max and variance run over
+``action_samples`` sampled actions per state; there is no greedy action to bootstrap
+from, so they value uniformly random play on uniformly random data (``pair_policy``
+"uniform", ``epsilon_finish`` 1, the defaults there).
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from depgraph.pair_critics import PairCritics, influence, ordered_pairs, pair_td_loss
+from depgraph.pair_critics import ContinuousPairCritics, PairCritics, ordered_pairs, pair_td_loss
 from depgraph.rollouts import action_choices, rollout_steps, rollout_xi
 from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
 from groundwork.errors import InvalidInput
@@ -43,6 +49,7 @@ MODES = ("batched", "sequential", "rollout")
 NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
 LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
+CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -87,8 +94,9 @@ class DiscoverConfig:
     rollout_states: int = 256
     rollout_repeats: int = 2
     rollout_horizon: int = 20
-    # continuous actions: the values of a_i and of a_j sampled per state (uniform in the bounds)
-    rollout_samples: int = 5
+    # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
+    # bounds), in rollout mode and for the pair critics' xi and uniform targets alike
+    action_samples: int = 5
 
     def validate(self) -> None:
         for key in (
@@ -105,7 +113,7 @@ class DiscoverConfig:
             "rollout_states",
             "rollout_repeats",
             "rollout_horizon",
-            "rollout_samples",
+            "action_samples",
         ):
             positive_int("discover", key, getattr(self, key))
         positive_float("discover", "lr", self.lr)
@@ -148,6 +156,9 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
     given = {k: v for k, v in overrides.items() if v is not None}
     env = given.get("env", DiscoverConfig.env)
     env_defaults = env_spec(env).discover_defaults if isinstance(env, str) else {}
+    env_args = given.get("env_args", {})
+    if isinstance(env, str) and isinstance(env_args, dict) and make_env(env, **env_args).continuous:
+        env_defaults = {**env_defaults, **CONTINUOUS_DEFAULTS}  # the only play critics can value there
     config = {**env_defaults, **given}
     steps = config.get("steps", DiscoverConfig.steps)
     derived = {
@@ -159,13 +170,15 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
     return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
 
 
-def learner_run(config: DiscoverConfig, seed: int) -> Run:
-    """Independent Q-learners (the value learner over singleton blocks, kappa 0)."""
+def learner_run(config: DiscoverConfig, seed: int, continuous: bool = False) -> Run:
+    """Independent Q-learners (the value learner over singleton blocks, kappa 0).  On
+    continuous actions there are none; play is uniform there and the learners are never
+    trained, so the run holds FACMAC's (its buffer, inputs and env are what is used)."""
     train_config = resolve_train_config(
         {
             "env": config.env,
             "env_args": config.env_args,
-            "alg": "iql",
+            "alg": "facmac" if continuous else "iql",
             # the learners discovery measured its settings with (DISCOVER_DEFAULTS): the tuned
             # profile's changes were chosen for returns, not for the xi estimates
             "profile": "paper",
@@ -218,11 +231,12 @@ def pair_targets(
     "greedy") or the mean over all their action pairs ("uniform": the value of uniformly
     random play, expected SARSA; on uniform data it is on-policy and needs no learner)."""
     after = steps.taken + 1  # the step after each taken one, same episode
-    q_next = target(Steps.rows(pair_inputs(batch, inputs, last_action), after))  # [P, V, A, A]
+    seen_next = Steps.rows(pair_inputs(batch, inputs, last_action), after)
     pairs = target.pairs
     if policy == "uniform":
-        nxt = q_next.mean((-2, -1))  # [P, V]
+        nxt = target.uniform_value(seen_next, run.generator)  # [P, V]
     else:
+        q_next = target(seen_next)  # [P, V, A, A]
         greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
         g = Steps.rows(greedy, after)  # [V, N]
         A = q_next.shape[-1]
@@ -233,15 +247,28 @@ def pair_targets(
     return rewards + run.config.gamma * keep * nxt
 
 
-def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> tuple[Tensor, int]:
+def pair_critics(run: Run, pairs: Tensor, in_dim: int, config: DiscoverConfig) -> torch.nn.Module:
+    """The critics of ``pairs`` for ``run``'s env: tables over discrete action pairs, or
+    the continuous ones (``action_samples`` draws per state)."""
+    env = run.env
+    if env.continuous:
+        return ContinuousPairCritics(
+            pairs, in_dim, env.action_dim, env.action_bound, config.action_samples, config.hidden
+        )
+    return PairCritics(pairs, in_dim, env.n_actions, config.hidden)
+
+
+def train_pairs(
+    config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None, continuous: bool = False
+) -> tuple[Tensor, int]:
     """Collect ``config.steps`` env steps while training the learners and the critics of
     ``pairs``; returns their mean influence ``[P]`` over ``xi_batches`` replay batches,
     averaged over ``xi_checkpoints`` points of the second half of training (the critics'
     a_j spread jitters from update to update; the average steadies it)."""
-    run = learner_run(config, seed)
+    run = learner_run(config, seed, continuous)
     c = run.config
     in_dim = run.learner.inputs.dim if config.pair_last_action else run.env.obs_dim
-    critics = PairCritics(pairs, in_dim, run.task.n_actions, config.hidden).to(config.device)
+    critics = pair_critics(run, pairs, in_dim, config).to(config.device)
     target = copy.deepcopy(critics).requires_grad_(False)
     params = list(critics.parameters())
     optimiser = make_optimiser(params, "adam", config.pair_lr)
@@ -260,7 +287,11 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
             checks += 1
         epsilon = epsilon_at(t_env, c.epsilon_start, c.epsilon_finish, c.epsilon_anneal_steps)
         actor.reset(c.num_envs)
-        if epsilon >= 1:  # uniform play: the learners' choice would be discarded, so skip their net
+        if epsilon >= 1 and continuous:
+            episodes = collect_episodes(
+                run.env, lambda obs, s, t: run.env.uniform_actions(obs.shape[:2], run.generator)
+            )
+        elif epsilon >= 1:  # uniform play: the learners' choice would be discarded, so skip their net
             episodes = collect_episodes(
                 run.env, lambda obs, s, t: exploration_draws(obs.shape[:2], A, run.generator, obs.device)[1]
             )
@@ -284,11 +315,11 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
                 inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
                 seen = pair_inputs(batch, inputs, config.pair_last_action)
                 rows = Steps.rows(seen, steps.taken)  # [V, N, in]
-                actions = Steps.rows(batch.actions, steps.taken_flat)  # [V, N]
+                actions = Steps.rows(batch.actions, steps.taken_flat)  # [V, N] or [V, N, D]
                 targets = pair_targets(
                     run, target, batch, steps, inputs, config.pair_policy, config.pair_last_action
                 )
-                loss = pair_td_loss(critics(rows), critics.pairs, actions, targets)
+                loss = pair_td_loss(critics.taken(rows, actions), targets)
                 optimiser.zero_grad(set_to_none=True)
                 apply_gradients(loss, "the pair critic loss", optimiser, params, c.grad_norm_clip)
                 soft_update(target, critics, rate)
@@ -297,7 +328,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
 
 
 @torch.no_grad()
-def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bool = True) -> Tensor:
+def mean_influence(run: Run, critics: torch.nn.Module, batches: int, last_action: bool = True) -> Tensor:
     """``[P]``: each pair's xi_ij, the mean of its influence over the steps of ``batches`` replay batches."""
     total, count = torch.zeros(critics.pairs.shape[0], dtype=torch.float64, device="cpu"), 0
     for _ in range(batches):
@@ -305,7 +336,7 @@ def mean_influence(run: Run, critics: PairCritics, batches: int, last_action: bo
         steps = Steps.of(batch.mask)
         inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
         rows = Steps.rows(pair_inputs(batch, inputs, last_action), steps.taken)
-        total += influence(critics(rows)).double().sum(1).cpu()
+        total += critics.spread(rows, run.generator).double().sum(1).cpu()
         count += rows.shape[0]
     return total / max(count, 1)
 
@@ -326,6 +357,21 @@ def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
     return np.divide(xi, top, out=np.zeros_like(xi), where=top > 0)
 
 
+def check_action_play(config: DiscoverConfig, env: Any) -> None:
+    """Continuous actions have no greedy action for the pair critics to bootstrap from:
+    there, critic mode needs uniform play valued as such (its defaults on such envs)."""
+    if (
+        env.continuous
+        and config.mode != "rollout"
+        and (config.pair_policy != "uniform" or config.epsilon_finish < 1)
+    ):
+        raise InvalidInput(
+            f"discover: {config.env} has continuous actions ({env.action_text()}), where the pair "
+            "critics value uniform play only: set pair_policy=uniform and epsilon_finish=1 (their "
+            f"defaults there), not {config.pair_policy} and {config.epsilon_finish:g}"
+        )
+
+
 def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     """The xi matrix of ``config.env``: xi[i, j] is agent j's influence on agent i's value."""
     torch.set_num_threads(config.threads)
@@ -333,15 +379,11 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     n = probe.n_agents
     pairs = ordered_pairs(n)
     start = time.perf_counter()
-    if probe.continuous and config.mode != "rollout":
-        raise InvalidInput(
-            f"discover: {config.env} has continuous actions ({probe.action_text()}); the pair "
-            "critics take discrete actions only, so use --mode rollout"
-        )
+    check_action_play(config, probe)
     if config.mode == "rollout":
         budget = rollout_steps(
             n,
-            action_choices(probe, config.rollout_samples),
+            action_choices(probe, config.action_samples),
             config.rollout_states,
             config.rollout_repeats,
             config.rollout_horizon,
@@ -363,13 +405,13 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 gamma=config.gamma,
                 device=config.device,
                 advance=advance,
-                samples=config.rollout_samples,
+                samples=config.action_samples,
             )
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
     budget = config.steps * len(runs)
     with progress_bar(budget, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:
-        results = [train_pairs(config, run_pairs, config.seed, bar) for run_pairs in runs]
+        results = [train_pairs(config, run_pairs, config.seed, bar, probe.continuous) for run_pairs in runs]
     values = torch.cat([v for v, _ in results])
     taken = sum(t for _, t in results)  # whole batches of episodes: a little over the budget
     xi = np.zeros((n, n))

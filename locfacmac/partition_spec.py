@@ -37,10 +37,14 @@ def resolve_partition(spec: PartitionSpec, env: VecEnv) -> Partition:
     return spec.resolve(env.n_agents, env.reward_groups, known_graph(env), env.name)
 
 
-def resolve_graph(spec: GraphSpec, env: VecEnv, kappa: int | None = None) -> nx.Graph:
+def resolve_graph(
+    spec: GraphSpec, env: VecEnv, kappa: int | None = None, partition: Partition | None = None
+) -> nx.Graph:
     """The dependency graph ``spec`` names (its nodes must be ``env``'s agents).  With
-    ``kappa`` 0 no graph is read, so an env without a known graph needs none named."""
-    if kappa == 0 and spec == GraphSpec() and env.true_graph() is None:
+    ``kappa`` 0, or one block of every agent (FACMAC's), the neighbourhoods need no edges,
+    so an env without a known graph needs none named."""
+    no_edges_needed = kappa == 0 or (partition is not None and len(partition.blocks) == 1)
+    if no_edges_needed and spec == GraphSpec() and env.true_graph() is None:
         graph = nx.Graph()
         graph.add_nodes_from(range(env.n_agents))
         return graph

@@ -131,7 +131,7 @@ def build_run(config: TrainConfig) -> Run:
         **config.env_args,
     )
     partition = resolve_partition(config.partition, env)
-    graph = resolve_graph(config.graph, env, config.kappa)
+    graph = resolve_graph(config.graph, env, config.kappa, partition)
     task = task_spec(env, partition, partition.neighbourhoods(graph, config.kappa))
     torch.manual_seed(config.seed)  # network initialisation
     learner = build_learner(task, config)

@@ -81,7 +81,7 @@ def env_cells(
             options, kappas = choices, list(study.kappas)
         for label, partition in options:
             for kappa in kappas:
-                hop_graph = graph if graph is not None else resolve_graph(GraphSpec(), env, kappa)
+                hop_graph = graph if graph is not None else resolve_graph(GraphSpec(), env, kappa, partition)
                 hoods = partition.neighbourhoods(hop_graph, kappa)
                 for (setting, chosen), seed in (
                     (s, seed) for s in study.settings.items() for seed in study.seeds

@@ -23,7 +23,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from depgraph.discovery import DiscoverConfig, discover_config
+from depgraph.discovery import DiscoverConfig, check_action_play, discover_config
 from groundwork.configs import config_from_overrides, positive_int
 from groundwork.errors import InvalidInput
 from groundwork.settings import read_yaml_mapping
@@ -238,15 +238,11 @@ class StudyConfig:
                     f"study env {entry.key}: {entry.name} has no known dependency graph to count kappa "
                     "hops on; enable discovery (and partitions.graph: discovered) or set kappas: [0]"
                 )
-            if (
-                self.discovery.enabled
-                and self.discovery.config_for(entry).mode != "rollout"
-                and env.continuous
-            ):
-                raise InvalidInput(
-                    f"study env {entry.key}: {entry.name} has continuous actions, which only the rollout "
-                    "mode of discovery takes; set discovery: {set: {mode: rollout}}"
-                )
+            if self.discovery.enabled:
+                try:
+                    check_action_play(self.discovery.config_for(entry), env)
+                except InvalidInput as error:
+                    raise InvalidInput(f"study env {entry.key}: {error}") from None
             for alg in self.algorithms:
                 try:
                     check_action_space(env, alg)

@@ -54,6 +54,19 @@ CASES = [
     ),
     (["envs", "graph", "--env", "vmas/navigation"], "vmas/navigation has no known dependency graph"),
     (
+        [
+            "envs",
+            "step",
+            "--env",
+            "vmas/navigation",
+            "--env-arg",
+            'actions="continuous"',
+            "--env-arg",
+            "continuous_actions=false",
+        ],
+        "continuous_actions must be true or false and agree with actions='continuous'",
+    ),
+    (
         ["envs", "render", "--env", TINY, "--env-arg", "render_mode=null", "--out", "x.gif"],
         "not built with render_mode",
     ),
@@ -76,8 +89,18 @@ CASES = [
         "qmix takes the argmax over a finite set of actions, but multi_cartpole here has continuous",
     ),
     (
-        ["discover", "--env", "bcn", "--env-arg", 'actions="continuous"', "--out", "disc"],
-        "the pair critics take discrete actions only, so use --mode rollout",
+        [
+            "discover",
+            "--env",
+            "bcn",
+            "--env-arg",
+            'actions="continuous"',
+            "--set",
+            "epsilon_finish=0.05",
+            "--out",
+            "disc",
+        ],
+        "where the pair critics value uniform play only: set pair_policy=uniform and epsilon_finish=1",
     ),
     (
         [
@@ -89,19 +112,25 @@ CASES = [
             "--mode",
             "rollout",
             "--set",
-            "rollout_samples=0",
+            "action_samples=0",
             "--out",
             "disc",
         ],
-        "rollout_samples must be a positive integer",
+        "action_samples must be a positive integer",
     ),
     (
         [*S, "--preset", "multi_cartpole-continuous", "--set", 'algorithms=["locfacmac", "qmix"]'],
         "study env carts-6-continuous: qmix takes the argmax over a finite set of actions",
     ),
     (
-        [*S, "--preset", "multi_cartpole-continuous", "--set", 'discovery.set={"mode": "batched"}'],
-        "has continuous actions, which only the rollout mode of discovery takes",
+        [
+            *S,
+            "--preset",
+            "multi_cartpole-continuous",
+            "--set",
+            'discovery.set={"mode": "batched", "pair_policy": "greedy"}',
+        ],
+        "where the pair critics value uniform play only: set pair_policy=uniform",
     ),  # fmt: skip
     (["envs", "step", "--env", "bcn", "--env-arg", "rows=2.5"], "bcn: rows must be a positive integer"),
     (["envs", "step", "--env", "bcn", "--env-arg", "overlap=2"], "overlap must be smaller than region_size"),

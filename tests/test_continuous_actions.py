@@ -7,6 +7,7 @@ import torch
 
 from depgraph.discovery import discover, discover_config
 from depgraph.graph import recovery
+from depgraph.pair_critics import ContinuousPairCritics, ordered_pairs, pair_td_loss
 from depgraph.report import discovered_graph
 from groundwork.errors import InvalidInput
 from locfacmac.envs import make_env
@@ -107,3 +108,39 @@ def test_the_pettingzoo_view_of_a_continuous_env_has_box_actions():
     space = env.action_space("agent_0")
     assert (space.shape, float(space.low[0]), float(space.high[0])) == ((1,), -1.0, 1.0)
     parallel_api_test(env, num_cycles=20)
+
+
+def test_continuous_pair_critics_find_the_one_pair_whose_actions_interact():
+    # agent 0's value depends on a_1 (a_0 * a_1); every other value only on the agent's own
+    # action: xi must single out (0, 1) after a plain regression on uniform actions
+    torch.manual_seed(0)
+    pairs = ordered_pairs(3)
+    critics = ContinuousPairCritics(pairs, input_dim=2, action_dim=1, bound=2.0, samples=5, hidden=32)
+    optimiser = torch.optim.Adam(critics.parameters(), lr=0.01)
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(300):
+        inputs, actions = torch.randn(256, 3, 2), torch.rand(256, 3, 1) * 4 - 2
+        a = (actions / 2).squeeze(-1)  # in [-1, 1]
+        own = a.index_select(1, pairs[:, 0]).t()  # [P, R]
+        coupled = ((pairs[:, 0] == 0) & (pairs[:, 1] == 1))[:, None]
+        targets = torch.where(coupled, a[:, 0] * a[:, 1], own)
+        loss = pair_td_loss(critics.taken(inputs, actions), targets)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    xi = critics.spread(torch.randn(512, 3, 2), generator).mean(1)
+    strongest = int(xi.argmax())
+    assert pairs[strongest].tolist() == [0, 1]
+    assert xi[strongest] > 10 * xi[torch.arange(len(pairs)) != strongest].max(), xi
+    # the mean over sampled pairs values uniform play: E[a_0 a_1] = 0, E[a_i] = 0
+    assert critics.uniform_value(torch.randn(512, 3, 2), generator).mean(1).abs().max() < 0.1
+
+
+def test_critic_mode_discovery_runs_on_continuous_actions_with_uniform_play():
+    config = discover_config(
+        {"env": "multi_cartpole", "env_args": {"n_agents": 3, "actions": "continuous"}, "steps": 3000}
+    )
+    assert (config.pair_policy, config.epsilon_finish) == ("uniform", 1.0)  # the continuous defaults
+    found = discover(config, show_progress=False)
+    assert found.xi.shape == (3, 3) and (found.xi >= 0).all() and found.xi.trace() == 0
+    assert found.xi.max() > 0

@@ -90,30 +90,53 @@ def test_the_pettingzoo_adapter_matches_mpe2_simple_spread():
     assert torch.equal(plain.global_state(), plain.observe().reshape(B, -1))  # no state() asked for
 
 
-def test_the_vmas_adapter_steps_as_raw_vmas_does():
+@pytest.mark.parametrize("kind", ["discrete", "continuous"])
+def test_the_vmas_adapter_steps_as_raw_vmas_does(kind):
     vmas = pytest.importorskip("vmas")
     B, T = 16, 30
-    env = make_env("vmas/navigation", num_envs=B, seed=1, autoreset_mode="disabled", n_agents=3)
-    actions = torch.randint(0, env.n_actions, (T, B, 3), generator=seeded(2))
+    env = make_env("vmas/navigation", num_envs=B, seed=1, autoreset_mode="disabled", n_agents=3, actions=kind)
+    if kind == "continuous":  # navigation's forces range over [-1, 1]: the shares are the forces
+        actions = torch.rand(T, B, 3, 2, generator=seeded(2)) * 2 - 1
+    else:
+        actions = torch.randint(0, env.n_actions, (T, B, 3), generator=seeded(2))
     ours = [env.observe()]
     for t in range(T):
         obs, state, rewards, terminated, truncated, _ = env.step(actions[t])
         ours.append((obs, rewards, terminated | truncated))
     # VMAS keeps one random state for the whole process: run the raw env after, seeded as
     # the adapter seeds it (from its generator, on each reset)
-    raw = vmas.make_env("navigation", B, continuous_actions=False, n_agents=3, shared_rew=False)
+    raw = vmas.make_env(
+        "navigation", B, continuous_actions=kind == "continuous", n_agents=3, shared_rew=False
+    )
     raw.seed(draw_seeds(seeded(1), 1)[0])
     first = raw.reset()
     assert torch.allclose(ours[0], torch.stack(first, dim=1))
     ended = torch.zeros(B, dtype=torch.bool)
     for t in range(T):
-        obs, rewards, done, _ = raw.step(list(actions[t].t().contiguous().unbind(0)))
+        obs, rewards, done, _ = raw.step(list(actions[t].transpose(0, 1).contiguous().unbind(0)))
         mine, mine_rewards, mine_done = ours[t + 1]
         live = ~ended
         assert torch.allclose(mine[live], torch.stack(obs, dim=1)[live])
         assert torch.allclose(mine_rewards[live], torch.stack(rewards, dim=1)[live])
         assert torch.equal(mine_done[live], done[live])
         ended |= done
+    assert env.continuous == (kind == "continuous")
+
+
+def test_continuous_vmas_actions_are_shares_of_each_range_and_train(tmp_path):
+    pytest.importorskip("vmas")
+    # VMAS's own switch says the same as ``actions``; a force of 2 on a [-1, 1] range is clipped
+    env = make_env("vmas/navigation", num_envs=4, seed=0, n_agents=3, continuous_actions=True)
+    assert env.action_text() == "continuous, 2 per agent in [-1, 1]"
+    snap = env.snapshot()
+    clipped = env.step(torch.full((4, 3, 2), 2.0))[0]
+    env.restore(snap)
+    assert torch.equal(clipped, env.step(torch.ones(4, 3, 2))[0])
+    args = ["--env", "vmas/navigation", "--env-arg", "n_agents=2", "--env-arg", "max_steps=10"]
+    args += ["--env-arg", 'actions="continuous"']
+    locfac("train", *args, "--alg", "facmac", "--steps", "400", "--quiet", "--out", "run", cwd=tmp_path)
+    said = locfac("evaluate", "--checkpoint", "run/final.pt", "--episodes", "2", cwd=tmp_path)
+    assert said.startswith("greedy return over 2 episodes"), said
 
 
 def test_vmas_copies_are_saved_and_restored_exactly():

@@ -2,9 +2,14 @@
 
 Named ``vmas/SCENARIO`` (``locfacmac.envs.external``); env settings are the scenario's
 keyword arguments, besides this adapter's own ``max_steps`` (the episode limit, 100 by
-default: VMAS scenarios run forever unless told) and ``rewards``.
+default: VMAS scenarios run forever unless told), ``rewards`` and ``actions``.
 
-- ``num_envs`` copies are one VMAS ``Environment`` stepped in one call, discrete actions.
+- ``num_envs`` copies are one VMAS ``Environment`` stepped in one call.
+- ``actions="discrete"`` (the default) gives VMAS's discrete actions; ``"continuous"`` (or
+  VMAS's own ``continuous_actions=True``) its Box actions.  Continuous actions are given
+  here as shares of each component's VMAS range, every one in [-1, 1] (-1 is the range's
+  low end, +1 its high end: ``-u_range`` to ``u_range`` for forces, 0 to 1 for a
+  communication channel), so that one bound fits every scenario.
 - Rewards are per agent.  Where the scenario has a switch between a shared and a per-agent
   reward (``shared_rew``, ``share_reward``, ``shared_reward``), the adapter turns it to
   per-agent, unless the setting is given.  A scenario without one gives every agent the
@@ -35,7 +40,7 @@ from torch import Tensor
 
 from groundwork.configs import positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs.base import CLOCKS, VecEnv
+from locfacmac.envs.base import CLOCKS, VecEnv, action_kind
 from locfacmac.envs.drawing import figure_to_array, new_figure
 from locfacmac.envs.external import draw_seeds, external_entry, import_module
 
@@ -85,6 +90,8 @@ class VmasEnv(VecEnv):
         name: str = "vmas",
         max_steps: int = MAX_STEPS,
         rewards: str = "local",
+        actions: str = "discrete",
+        continuous_actions: bool | None = None,
         device: str | torch.device = "cpu",
         autoreset_mode: str = "next_step",
         **settings: Any,
@@ -106,17 +113,28 @@ class VmasEnv(VecEnv):
                 f"(no {', '.join(LOCAL_SWITCHES)} setting); --env-arg rewards='\"shared\"' splits it evenly"
             )
         self._split = rewards == "shared"
+        continuous = action_kind(name, actions) == "continuous"
+        if continuous_actions is not None:  # VMAS's own name for the same choice
+            if not isinstance(continuous_actions, bool) or (continuous and not continuous_actions):
+                raise InvalidInput(
+                    f"{name}: continuous_actions must be true or false and agree with actions={actions!r}, "
+                    f"got {continuous_actions!r}"
+                )
+            continuous = continuous_actions
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             self.world = vmas.make_env(
-                cls(), num_envs, device=self.device, continuous_actions=False, seed=seed, **settings
+                cls(), num_envs, device=self.device, continuous_actions=continuous, seed=seed, **settings
             )
         unused = [str(w.message) for w in caught if "passed but not used" in str(w.message)]
         if unused:
             raise InvalidInput(f"{name}: {unused[0].split(' This will')[0]}")
         self.episode_limit = max_steps
         self.n_agents = self.world.n_agents
-        self.n_actions = self._action_count()
+        if continuous:
+            self.n_actions, self.action_dim = 0, self._action_size()
+        else:
+            self.n_actions = self._action_count()
         self._widths = self._observation_widths()
         self.obs_dim = max(self._widths)
         self.state_dim = self.n_agents * self.obs_dim
@@ -124,7 +142,12 @@ class VmasEnv(VecEnv):
         # one step of no-ops makes the tensors VMAS creates on a world's first step (the
         # actions, the scenario's reward terms), so every snapshot holds the same fields;
         # the reset after it starts the first episode
-        self.world.step(list(torch.zeros(self.n_agents, num_envs, dtype=torch.long, device=self.device)))
+        shape = (num_envs, self.n_agents, self.action_dim) if self.continuous else (num_envs, self.n_agents)
+        self.world.step(
+            self._vmas_actions(
+                torch.zeros(shape, dtype=torch.float if self.continuous else torch.long, device=self.device)
+            )
+        )
         self._reset_copies(self._all)
 
     def _action_count(self) -> int:
@@ -139,6 +162,26 @@ class VmasEnv(VecEnv):
                 f"{self.name}: agents need one Discrete action count each and the same one, got {counts}"
             )
         return next(iter(counts.values()))
+
+    def _action_size(self) -> int:
+        """Every agent's Box action size (one for all), and the ranges its [-1, 1] maps to."""
+        sizes = {agent.name: space.shape for agent, space in zip(self.world.agents, self.world.action_space)}
+        if any(len(shape or ()) != 1 for shape in sizes.values()) or len(set(sizes.values())) != 1:
+            raise InvalidInput(
+                f"{self.name}: agents need one flat Box action of the same size each, got {sizes}"
+            )
+        low = torch.stack([torch.as_tensor(space.low) for space in self.world.action_space])
+        high = torch.stack([torch.as_tensor(space.high) for space in self.world.action_space])
+        self._action_mid = ((high + low) / 2).float().to(self.device)  # [N, D]
+        self._action_half = ((high - low) / 2).float().to(self.device)
+        return int(low.shape[1])
+
+    def _vmas_actions(self, actions: Tensor) -> list[Tensor]:
+        """``[B, N]`` integers or ``[B, N, D]`` shares in [-1, 1] as VMAS takes them: one
+        tensor per agent, continuous ones mapped onto the agent's ranges."""
+        if self.continuous:
+            actions = self._action_mid + actions * self._action_half
+        return list(actions.transpose(0, 1).contiguous().unbind(0))
 
     def _observation_widths(self) -> list[int]:
         widths = []
@@ -172,7 +215,7 @@ class VmasEnv(VecEnv):
         self._write_obs(self.world.get_from_scenario(True, False, False, False), mask)
 
     def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
-        obs, rewards, done, _ = self.world.step(list(actions.t().contiguous().unbind(0)))
+        obs, rewards, done, _ = self.world.step(self._vmas_actions(actions))
         self._write_obs(obs, live)
         rewards = torch.stack(rewards, dim=-1).float()
         if self._split:
