@@ -242,9 +242,10 @@ class TrainConfig:
 
 def acting_learner(learner: str, env: str, env_args: dict[str, Any]) -> str:
     """The learner that trains: ``learner``, or its continuous-action counterpart where the
-    env's ``actions`` setting is "continuous" (a value learner stays itself and is refused
-    when the run is built, ``locfacmac.training.check_action_space``)."""
-    if getattr(env_config(env, **env_args), "actions", "discrete") != "continuous":
+    env's actions are continuous (a value learner stays itself and is refused when the run
+    is built, ``locfacmac.training.check_action_space``).  The env is built to ask, since an
+    external env says so in settings of its own (VMAS's ``continuous_actions``)."""
+    if not make_env(env, num_envs=1, **env_args).continuous:
         return learner
     return CONTINUOUS_LEARNERS.get(learner, learner)
 

@@ -17,6 +17,8 @@ import torch
 from groundwork.errors import InvalidInput
 from locfacmac.envs import env_spec, make_env
 from locfacmac.envs.external import draw_seeds, external_spec
+from locfacmac.learners import learner_kind
+from locfacmac.train_config import resolve_train_config
 from studies.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,6 +134,14 @@ def test_continuous_vmas_actions_are_shares_of_each_range_and_train(tmp_path):
     clipped = env.step(torch.full((4, 3, 2), 2.0))[0]
     env.restore(snap)
     assert torch.equal(clipped, env.step(torch.ones(4, 3, 2))[0])
+    # the deterministic learner's defaults, though only VMAS's own setting says continuous
+    config = resolve_train_config(
+        {"env": "vmas/navigation", "env_args": {"n_agents": 2, "continuous_actions": True}, "alg": "facmac"}
+    )
+    rate = learner_kind("deterministic").train_defaults["target_update_rate"]
+    assert (
+        config.target_update_rate == rate != learner_kind("actor_critic").train_defaults["target_update_rate"]
+    )
     args = ["--env", "vmas/navigation", "--env-arg", "n_agents=2", "--env-arg", "max_steps=10"]
     args += ["--env-arg", 'actions="continuous"']
     locfac("train", *args, "--alg", "facmac", "--steps", "400", "--quiet", "--out", "run", cwd=tmp_path)
