@@ -50,6 +50,12 @@ NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
 LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
 CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
+# Sampled actions per state on continuous envs, by mode (BENCHMARKS.md, "Continuous
+# actions"): rollouts cost little per sample (5: f1 1 on 5 of 5 seeds of 6 carts and of bcn,
+# under 11 s); the critics evaluate every sample in their targets and every pair of
+# samples in xi, and 2 found the 4-cart line as 5 did (within / across 4.2 against 4.3)
+# in 0.44x the time.
+ACTION_SAMPLES = {"rollout": 5, "batched": 2, "sequential": 2}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -95,8 +101,9 @@ class DiscoverConfig:
     rollout_repeats: int = 2
     rollout_horizon: int = 20
     # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
-    # bounds), in rollout mode and for the pair critics' xi and uniform targets alike
-    action_samples: int = 5
+    # bounds), in rollout mode and for the pair critics' xi and uniform targets alike.
+    # Default 5 in rollout mode, 2 for the critics (ACTION_SAMPLES, measured)
+    action_samples: int
 
     def validate(self) -> None:
         for key in (
@@ -166,6 +173,7 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
         "epsilon_finish": LEARNER_EPSILON_FINISH,
         "pair_lr": config.get("lr", DiscoverConfig.lr),
         "pair_target_rate": learner_kind("value").train_defaults["target_update_rate"],
+        "action_samples": ACTION_SAMPLES.get(config.get("mode", DiscoverConfig.mode), 2),
     }
     return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
 

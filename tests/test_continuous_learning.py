@@ -29,7 +29,7 @@ CLI = [
     "--alg", "locfacmac", "--steps", "2400", "--num-envs", "8", "--quiet",
     "--set", "batch_size=16", "--set", "log_interval=300", "--set", "checkpoint_interval=100",
     "--set", "test_episodes=4", "--set", "buffer_episodes=64", "--set", "chunk_len=0",
-    "--set", 'agent_net="gru"', "--set", "share_params=false",
+    "--set", 'agent_net="gru"', "--set", "share_params=false", "--set", "updates_per_iteration=4",
 ]  # fmt: skip
 
 
@@ -94,8 +94,8 @@ def test_same_seed_same_metrics_and_a_killed_run_resumes_to_the_uninterrupted_re
 def test_two_continuous_cart_poles_triple_the_random_return(tmp_path):
     env_args = {"n_agents": 2, "actions": "continuous"}
     config = resolve_train_config(
-        dict(env="multi_cartpole", env_args=env_args, alg="locfacmac", steps=60_000,
-             log_interval=20_000, checkpoint_interval=60_000)
+        dict(env="multi_cartpole", env_args=env_args, alg="locfacmac", steps=30_000,
+             log_interval=10_000, checkpoint_interval=30_000)
     )  # fmt: skip
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "final.pt", episodes=64, seed=3).mean

@@ -180,6 +180,7 @@ def test_thirty_two_agents_in_thirty_two_blocks_train_without_code_changes(tmp_p
             steps=300,
             num_envs=4,
             batch_size=4,
+            updates_per_iteration=4,
             log_interval=150,
             test_episodes=2,
             buffer_episodes=16,

@@ -56,6 +56,7 @@ def test_two_cart_poles_triple_the_random_return(tmp_path):
             steps=80_000,
             num_envs=8,
             batch_size=32,
+            updates_per_iteration=4,
             log_interval=20_000,
             checkpoint_interval=80_000,
         )

@@ -32,10 +32,19 @@ def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices
     assert (cartpole.agent_net, cartpole.chunk_len, cartpole.batch_size, cartpole.time_input) == (
         "mlp",
         16,
-        256,
+        64,
         "none",
     )
     assert cartpole.monotonic_mixer and cartpole.critic_lr == 0.008
+    if alg == "locfacmac":  # continuous forces: the same tuning
+        forces = resolve_train_config(
+            {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg}
+        )
+        assert (forces.batch_size, forces.updates_per_iteration, forces.chunk_len) == (64, 32, 16)
+        paper = resolve_train_config(
+            {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg, "profile": "paper"}
+        )
+        assert (paper.batch_size, paper.updates_per_iteration) == (128, 1)
 
 
 def test_the_users_settings_beat_both_profiles_and_env_tuning():

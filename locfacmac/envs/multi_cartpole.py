@@ -58,17 +58,21 @@ INIT_NOISE = 0.05
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 20_000, "batch_size": 128, "critic_lr": 0.008}
 # The tuned profile here (BENCHMARKS.md, "Learning"): many cheap updates rather than few
 # costly ones, which cut the wall time to half the reference's return 10.5-fold: one
-# feed-forward net shared by the carts with their ids, 4 updates per iteration on 256
-# pieces of 16 steps instead of 1 on 128 whole 300-step episodes.  No time inputs and
-# monotonic critic mixers, as measured: balancing needs no clock, and a one-hot of 301
-# steps in the mixers' state would multiply their hypernetworks' cost, most of an update.
+# feed-forward net shared by the carts with their ids, updates on pieces of 16 steps
+# instead of 1 on 128 whole 300-step episodes.  32 updates on 64 pieces per iteration of 8
+# episodes rather than 4 on 256: on 6 carts (seed 0, 500k steps) the best greedy test rose
+# from 85% of the reference to 99-100%, discrete and continuous alike (both still swing
+# between tests), and the continuous learner's 100k-step screen from 576 to 945
+# (BENCHMARKS.md, "Continuous actions").  No
+# time inputs and monotonic critic mixers, as measured: balancing needs no clock, and a
+# one-hot of 301 steps in the mixers' state would multiply their hypernetworks' cost.
 TUNED_DEFAULTS = {
     "agent_net": "mlp",
     "share_params": True,
     "agent_id": True,
     "chunk_len": 16,
-    "batch_size": 256,
-    "updates_per_iteration": 4,
+    "batch_size": 64,
+    "updates_per_iteration": 32,
     "time_input": "none",
     "monotonic_mixer": True,
 }
