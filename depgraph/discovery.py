@@ -35,7 +35,7 @@ from groundwork.errors import InvalidInput
 from groundwork.progress import progress_bar
 from locfacmac.acting import AgentActor, epsilon_at, exploration_draws
 from locfacmac.buffer import EpisodeBatch, EpisodeBuffer, collect_episodes
-from locfacmac.envs import env_config, env_spec, make_env
+from locfacmac.envs import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import learner_kind
 from locfacmac.learners.common import Steps, apply_gradients, make_optimiser, soft_update
 from locfacmac.train_config import TrainConfig, check_device, resolve_train_config
@@ -164,7 +164,7 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
     env = given.get("env", DiscoverConfig.env)
     env_defaults = env_spec(env).discover_defaults if isinstance(env, str) else {}
     env_args = given.get("env_args", {})
-    if isinstance(env, str) and isinstance(env_args, dict) and make_env(env, **env_args).continuous:
+    if isinstance(env, str) and isinstance(env_args, dict) and has_continuous_actions(env, **env_args):
         env_defaults = {**env_defaults, **CONTINUOUS_DEFAULTS}  # the only play critics can value there
     config = {**env_defaults, **given}
     steps = config.get("steps", DiscoverConfig.steps)
@@ -178,7 +178,7 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
     return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
 
 
-def learner_run(config: DiscoverConfig, seed: int, continuous: bool = False) -> Run:
+def learner_run(config: DiscoverConfig, seed: int) -> Run:
     """Independent Q-learners (the value learner over singleton blocks, kappa 0).  On
     continuous actions there are none; play is uniform there and the learners are never
     trained, so the run holds FACMAC's (its buffer, inputs and env are what is used)."""
@@ -186,7 +186,7 @@ def learner_run(config: DiscoverConfig, seed: int, continuous: bool = False) -> 
         {
             "env": config.env,
             "env_args": config.env_args,
-            "alg": "facmac" if continuous else "iql",
+            "alg": "facmac" if has_continuous_actions(config.env, **config.env_args) else "iql",
             # the learners discovery measured its settings with (DISCOVER_DEFAULTS): the tuned
             # profile's changes were chosen for returns, not for the xi estimates
             "profile": "paper",
@@ -266,14 +266,12 @@ def pair_critics(run: Run, pairs: Tensor, in_dim: int, config: DiscoverConfig) -
     return PairCritics(pairs, in_dim, env.n_actions, config.hidden)
 
 
-def train_pairs(
-    config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None, continuous: bool = False
-) -> tuple[Tensor, int]:
+def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> tuple[Tensor, int]:
     """Collect ``config.steps`` env steps while training the learners and the critics of
     ``pairs``; returns their mean influence ``[P]`` over ``xi_batches`` replay batches,
     averaged over ``xi_checkpoints`` points of the second half of training (the critics'
     a_j spread jitters from update to update; the average steadies it)."""
-    run = learner_run(config, seed, continuous)
+    run = learner_run(config, seed)
     c = run.config
     in_dim = run.learner.inputs.dim if config.pair_last_action else run.env.obs_dim
     critics = pair_critics(run, pairs, in_dim, config).to(config.device)
@@ -295,7 +293,7 @@ def train_pairs(
             checks += 1
         epsilon = epsilon_at(t_env, c.epsilon_start, c.epsilon_finish, c.epsilon_anneal_steps)
         actor.reset(c.num_envs)
-        if epsilon >= 1 and continuous:
+        if epsilon >= 1 and run.env.continuous:
             episodes = collect_episodes(
                 run.env, lambda obs, s, t: run.env.uniform_actions(obs.shape[:2], run.generator)
             )
@@ -419,7 +417,7 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
     budget = config.steps * len(runs)
     with progress_bar(budget, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:
-        results = [train_pairs(config, run_pairs, config.seed, bar, probe.continuous) for run_pairs in runs]
+        results = [train_pairs(config, run_pairs, config.seed, bar) for run_pairs in runs]
     values = torch.cat([v for v, _ in results])
     taken = sum(t for _, t in results)  # whole batches of episodes: a little over the budget
     xi = np.zeros((n, n))

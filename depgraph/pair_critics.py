@@ -22,16 +22,16 @@ cart's neighbour through the spring one step later), which a one-step target val
 i's own observation misses.
 
 xi_ij = max_{a_i} Var_{a_j} q_i^j(., a_i, a_j), averaged over the valid steps of replay
-batches (the arithmetic mean over states).
+batches (the arithmetic mean over states).  A scale common to all of xi does not matter,
+since thresholds work on log values; scales that differ from row to row do, and
+``depgraph.discovery`` can divide each row by its largest entry (``normalise="row"``).
 
 With continuous actions q_i^j cannot be a table: ``ContinuousPairCritics`` reads the
 action pair (each over its bound) as inputs and gives one value, and the max and the
 variance run over ``samples`` values of a_i and of a_j drawn uniformly per state (a grid
 of samples x samples); the "uniform" target's mean over all action pairs becomes the
 mean over ``samples`` drawn pairs.  Both kinds answer the same three questions
-(``taken``, ``uniform_value``, ``spread``), so discovery trains either the same way.  A scale common to all of xi does not matter,
-since thresholds work on log values; scales that differ from row to row do, and
-``depgraph.discovery`` can divide each row by its largest entry (``normalise="row"``).
+(``taken``, ``uniform_value``, ``spread``), so discovery trains either the same way.
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ from groundwork.configs import (
 )
 from groundwork.errors import InvalidInput
 from locfacmac.algorithms import algorithm
-from locfacmac.envs.registry import env_config, env_spec, make_env
+from locfacmac.envs.registry import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import CONTINUOUS_LEARNERS, learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
 from locfacmac.networks import AGENT_NETS
@@ -243,9 +243,8 @@ class TrainConfig:
 def acting_learner(learner: str, env: str, env_args: dict[str, Any]) -> str:
     """The learner that trains: ``learner``, or its continuous-action counterpart where the
     env's actions are continuous (a value learner stays itself and is refused when the run
-    is built, ``locfacmac.training.check_action_space``).  The env is built to ask, since an
-    external env says so in settings of its own (VMAS's ``continuous_actions``)."""
-    if not make_env(env, num_envs=1, **env_args).continuous:
+    is built, ``locfacmac.training.check_action_space``)."""
+    if not has_continuous_actions(env, **env_args):
         return learner
     return CONTINUOUS_LEARNERS.get(learner, learner)
 

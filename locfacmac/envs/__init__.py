@@ -6,6 +6,15 @@ The contract is :class:`~locfacmac.envs.base.VecEnv`; build environments with
 """
 
 from locfacmac.envs.base import AUTORESET_MODES, VecEnv
-from locfacmac.envs.registry import ENVS, EnvSpec, env_config, env_spec, make_env
+from locfacmac.envs.registry import ENVS, EnvSpec, env_config, env_spec, has_continuous_actions, make_env
 
-__all__ = ["AUTORESET_MODES", "ENVS", "EnvSpec", "VecEnv", "env_config", "env_spec", "make_env"]
+__all__ = [
+    "AUTORESET_MODES",
+    "ENVS",
+    "EnvSpec",
+    "VecEnv",
+    "env_config",
+    "env_spec",
+    "has_continuous_actions",
+    "make_env",
+]

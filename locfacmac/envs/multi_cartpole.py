@@ -63,9 +63,9 @@ TRAIN_DEFAULTS = {"epsilon_anneal_steps": 20_000, "batch_size": 128, "critic_lr"
 # episodes rather than 4 on 256: on 6 carts (seed 0, 500k steps) the best greedy test rose
 # from 85% of the reference to 99-100%, discrete and continuous alike (both still swing
 # between tests), and the continuous learner's 100k-step screen from 576 to 945
-# (BENCHMARKS.md, "Continuous actions").  No
-# time inputs and monotonic critic mixers, as measured: balancing needs no clock, and a
-# one-hot of 301 steps in the mixers' state would multiply their hypernetworks' cost.
+# (BENCHMARKS.md, "Continuous actions").  No time inputs and monotonic critic mixers, as
+# measured: balancing needs no clock, and a one-hot of 301 steps in the mixers' state
+# would multiply their hypernetworks' cost.
 TUNED_DEFAULTS = {
     "agent_net": "mlp",
     "share_params": True,

@@ -76,6 +76,15 @@ def env_config(name: str, **overrides: Any) -> Any:
     return config_from_overrides(spec.config_class, overrides, name)
 
 
+def has_continuous_actions(name: str, **overrides: Any) -> bool:
+    """Whether env ``name`` with ``overrides`` takes continuous actions: read from a
+    built-in env's ``actions`` setting, asked of one built copy of any other (an external
+    env may say so in a setting of its own, as VMAS's ``continuous_actions``)."""
+    if name in ENVS:
+        return getattr(env_config(name, **overrides), "actions", "discrete") == "continuous"
+    return make_env(name, num_envs=1, **overrides).continuous
+
+
 def make_env(
     name: str,
     num_envs: int = 1,
