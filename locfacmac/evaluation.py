@@ -1,4 +1,4 @@
-"""Greedy evaluation of a trained policy from ``final.pt`` or ``checkpoint.pt``."""
+"""Greedy evaluation of a trained policy from ``final.pt``, ``best.pt`` or ``checkpoint.pt``."""
 
 from __future__ import annotations
 

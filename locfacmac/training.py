@@ -3,7 +3,9 @@
 ``train(config, out)`` writes into ``out``: ``config.yaml`` (the resolved config),
 ``metrics.csv`` (one row per ``log_interval`` env steps, each with a greedy test),
 ``checkpoint.pt`` (everything needed to continue: networks, optimisers, buffer, random
-generators, counters) every ``checkpoint_interval`` env steps, and ``final.pt``.
+generators, counters) every ``checkpoint_interval`` env steps, ``final.pt`` (the last
+weights) and ``best.pt`` (the weights of the best greedy test so far, with its step and
+return: learners can swing between tests, and the last weights need not be the best).
 ``resume=True`` continues from ``checkpoint.pt``; the run then ends exactly where an
 uninterrupted one would, because every source of randomness is in the checkpoint and
 checkpoints are only taken between iterations.
@@ -78,6 +80,7 @@ class Progress:
     next_checkpoint: int = 0
     finished: bool = False
     update_credit: float = 0.0  # fractional updates owed under updates_per_kstep
+    best_test: float = float("-inf")  # the best greedy test so far: the one best.pt holds
     window: dict[str, Any] = field(default_factory=dict)
 
 
@@ -187,7 +190,7 @@ def train(
 ) -> TrainResult:
     """Train ``config.alg`` over ``config.partition`` for ``config.steps`` env steps into ``out``."""
     out = Path(out)
-    checkpoint_path, final_path = out / "checkpoint.pt", out / "final.pt"
+    checkpoint_path, final_path, best_path = out / "checkpoint.pt", out / "final.pt", out / "best.pt"
     saved = prepare_output(config, out, resume)
     run = build_run(config)
     columns = metric_columns(len(run.partition), run.reference is not None)
@@ -227,6 +230,9 @@ def train(
                 log.append(row)
                 state.rows = log.rows
                 logs.row(row)
+                if row["test_return_mean"] > state.best_test:
+                    state.best_test = row["test_return_mean"]
+                    save_checkpoint(best_path, best_policy(run, state))
                 if state.t_env >= config.steps:
                     logs.finished({k: row[k] for k in FINAL_METRICS if row.get(k) is not None})
                 bar.set_postfix(
@@ -263,7 +269,7 @@ def train(
 def prepare_output(config: TrainConfig, out: Path, resume: bool) -> dict[str, Any] | None:
     """Check ``out`` fits the request; the checkpoint to resume from, if any."""
     writable_dir(out, "--out")
-    existing = [n for n in ("metrics.csv", "checkpoint.pt", "final.pt") if (out / n).exists()]
+    existing = [n for n in ("metrics.csv", "checkpoint.pt", "final.pt", "best.pt") if (out / n).exists()]
     if resume and (out / FAILED).is_file():
         raise InvalidInput(
             f"{out} holds a failed run ({(out / FAILED).read_text().strip()}); resuming would fail the same "
@@ -392,6 +398,11 @@ def trained_policy(run: Run) -> dict[str, Any]:
         "task": dataclasses.asdict(run.task),
         "learner": {name: m.state_dict() for name, m in run.learner.modules().items()},
     }
+
+
+def best_policy(run: Run, state: Progress) -> dict[str, Any]:
+    """``trained_policy`` at the best greedy test so far, with when and how well it scored."""
+    return {**trained_policy(run), "best": {"t_env": state.t_env, "test_return_mean": state.best_test}}
 
 
 def restore(run: Run, saved: dict[str, Any]) -> Progress:

@@ -83,7 +83,7 @@ def build_parser() -> Parser:
     add_env_options(render, required=False)
     render.add_argument(
         "--checkpoint",
-        help="play this trained policy (final.pt or checkpoint.pt) "
+        help="play this trained policy (final.pt, best.pt or checkpoint.pt) "
         "greedily, in the env it was trained on, instead of random actions",
     )
     render.add_argument("--out", required=True, help="output GIF file")
@@ -181,7 +181,7 @@ def build_parser() -> Parser:
         "side) and print the mean global return with a 95% confidence interval.",
     )
     evaluate.add_argument(
-        "--checkpoint", required=True, help="final.pt or checkpoint.pt of a `locfac train` run"
+        "--checkpoint", required=True, help="final.pt, best.pt or checkpoint.pt of a `locfac train` run"
     )
     evaluate.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
     evaluate.add_argument(
@@ -234,7 +234,7 @@ def add_train_parser(commands: Any) -> None:
         help="train Loc-FACMAC or a baseline (QMIX, LOMAQ, FACMAC, IQL, VDN) over a partition",
         description="Train an algorithm over a partition of the agents.  Settings come from the "
         "paper's table, then --config, then the options below, then --set.  Writes config.yaml, "
-        "metrics.csv, checkpoint.pt and final.pt into --out.",
+        "metrics.csv, checkpoint.pt, final.pt (the last weights) and best.pt (the best greedy test's) into --out.",
     )
     add_env_options(train, seed=False, required=False)
     train.add_argument("--alg", help="iql, vdn, qmix, lomaq, facmac or locfacmac (default locfacmac)")

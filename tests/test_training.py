@@ -101,7 +101,7 @@ def run_error(capsys, argv):
 def test_train_writes_config_metrics_checkpoint_and_final(tmp_path, capsys):
     train_cli(tmp_path / "run")
     files = {p.name for p in (tmp_path / "run").iterdir()}
-    assert {"config.yaml", "metrics.csv", "checkpoint.pt", "final.pt"} <= files
+    assert {"config.yaml", "metrics.csv", "checkpoint.pt", "final.pt", "best.pt"} <= files
     assert not [f for f in files if f.endswith(".tmp")]
     header = (tmp_path / "run/metrics.csv").read_text().splitlines()[0].split(",")
     for column in (
@@ -126,6 +126,42 @@ def test_train_writes_config_metrics_checkpoint_and_final(tmp_path, capsys):
     config = yaml.safe_load(open(tmp_path / "run/config.yaml"))
     assert config["partition"] == "groups" and config["batch_size"] == 8 and config["critic_lr"] == 0.0005
     assert "wrote" in capsys.readouterr().out
+
+
+def test_best_pt_holds_the_weights_of_the_best_greedy_test(tmp_path):
+    from locfacmac.evaluation import load_policy
+    from locfacmac.training import greedy_returns, test_seed
+
+    # two carts: their greedy tests differ from one test to the next, the hallway's stay at 0
+    carts = ["--env", "multi_cartpole", "--env-arg", "n_agents=2", "--env-arg", "episode_limit=40"]
+    main(
+        [
+            "train",
+            *carts,
+            "--steps",
+            "1600",
+            "--seed",
+            "1",
+            "--num-envs",
+            "8",
+            "--quiet",
+            "--out",
+            str(tmp_path / "run"),
+            *QUICK,
+        ]
+    )
+    rows = list(csv.DictReader(open(tmp_path / "run/metrics.csv")))
+    tests = [float(r["test_return_mean"]) for r in rows]
+    index = tests.index(max(tests))  # the first test to reach the best return
+    assert index < len(tests) - 1, (
+        "the last test was the best; the check below would not tell best.pt from final.pt"
+    )
+    best = load_checkpoint(tmp_path / "run/best.pt")["best"]
+    assert best == {"t_env": int(rows[index]["t_env"]), "test_return_mean": max(tests)}
+    policy = load_policy(tmp_path / "run/best.pt")
+    env = policy.make_env(4, seed=policy.config.seed)  # test_episodes=4, as in QUICK
+    replayed = greedy_returns(policy.actor, env, test_seed(policy.config, index))
+    assert float(replayed.mean()) == pytest.approx(max(tests))
 
 
 def test_same_seed_same_metrics_and_another_seed_differs(tmp_path):
@@ -170,6 +206,11 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     w = torch.load(tmp_path / "whole/final.pt", weights_only=True)["learner"]["policy"]
     c = torch.load(tmp_path / "cut/final.pt", weights_only=True)["learner"]["policy"]
     assert all(torch.equal(w[k], c[k]) for k in w)
+    w, c = (load_checkpoint(tmp_path / n / "best.pt") for n in ("whole", "cut"))
+    assert w["best"] == c["best"]
+    assert all(
+        torch.equal(w["learner"]["policy"][k], c["learner"]["policy"][k]) for k in w["learner"]["policy"]
+    )
 
 
 def ignore_sigint() -> None:
