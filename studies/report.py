@@ -42,20 +42,22 @@ def save(fig, path: Path, svg: bool = False) -> list[Path]:
     paths = [path] + ([path.with_suffix(".svg")] if svg else [])
     for p in paths:
         with atomic_path(p) as tmp:
-            fig.savefig(tmp, format=p.suffix.lstrip("."), dpi=100)
+            # tight: a legend beside the axes keeps long variant names whole
+            fig.savefig(tmp, format=p.suffix.lstrip("."), dpi=100, bbox_inches="tight")
     return paths
 
 
 def variant_curves(out: Path, cells: list[Cell], variant: str, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """``grid [T]`` and ``curves [S, T]``: the seeds' test returns interpolated on one grid."""
-    grid = np.linspace(0, steps, POINTS)
-    curves = []
+    """``grid [T]`` and ``curves [S, T]``: the seeds' test returns interpolated on one grid,
+    which starts at the first test (before it there is nothing to draw, not a flat line)."""
+    found = []
     for cell in cells:
         if cell.variant == variant and (read_result(out / cell.path) or {}).get("status") == "done":
             t, y = read_curve(out / cell.path)
             if len(t):
-                curves.append(np.interp(grid, t, y))
-    return grid, np.array(curves)
+                found.append((t, y))
+    grid = np.linspace(min((t[0] for t, _ in found), default=0), steps, POINTS)
+    return grid, np.array([np.interp(grid, t, y) for t, y in found])
 
 
 def draw_curves(out: Path, cells: list[Cell], variants: list[str], path: Path, title: str) -> list[Path]:

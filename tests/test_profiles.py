@@ -41,6 +41,10 @@ def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices
             {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg}
         )
         assert (forces.batch_size, forces.updates_per_iteration, forces.chunk_len) == (64, 32, 16)
+        # the deterministic learner's own choice, where the env makes none
+        assert resolve_train_config(
+            {"env": "bcn", "env_args": {"actions": "continuous"}, "alg": alg}
+        ).monotonic_mixer
         paper = resolve_train_config(
             {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg, "profile": "paper"}
         )

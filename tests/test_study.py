@@ -273,7 +273,10 @@ def test_every_preset_loads_and_expands(tmp_path):
     from studies.study_config import load_study
 
     external = {"vmas-navigation", "vmas-dispersion", "mpe2-simple-spread"}
-    assert {"quick", "hallway", "multi_cartpole", "bcn", "ablation-hallway", *external} <= set(preset_names())
+    continuous = {"multi_cartpole-continuous", "bcn-continuous"}
+    assert {"quick", "hallway", "multi_cartpole", "bcn", "ablation-hallway", *external, *continuous} <= set(
+        preset_names()
+    )
     for name in preset_names():
         study = load_study(preset=name)
         for entry in study.envs:

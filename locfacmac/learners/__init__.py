@@ -46,12 +46,15 @@ LEARNERS: dict[str, LearnerKind] = {
     ),
     # facmac and locfacmac where actions are continuous.  A slower target than the discrete
     # learner's: on 2 continuous carts (60k steps, seeds 0-2) rate 0.05 reached greedy
-    # returns of 396 / 350 / 226 of 600, rate 0.5 274 / 120 / 410 (BENCHMARKS.md)
+    # returns of 396 / 350 / 226 of 600, rate 0.5 274 / 120 / 410.  Monotonic mixers, unlike
+    # the discrete actor-critic's: on continuous bcn 3 x 3 (seed 0, 40k steps) neither
+    # learner left random play with signed ones, and Loc-FACMAC rose to 87 with monotonic
+    # ones; multi_cartpole had measured monotonic mixers best too (BENCHMARKS.md).
     "deterministic": LearnerKind(
         DeterministicConfig,
         DeterministicActorCriticLearner,
         {"target_update_rate": 0.05},
-        {"monotonic_mixer": False},
+        {"monotonic_mixer": True},
     ),
 }
 # The learner an algorithm's actor-critic learner becomes where actions are continuous;
