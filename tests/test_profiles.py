@@ -22,12 +22,20 @@ def test_the_paper_profile_is_the_papers_table():
     ("alg", "monotonic"), [("locfacmac", False), ("facmac", False), ("lomaq", True), ("qmix", True)]
 )
 def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices(alg, monotonic):
-    tuned = resolve_train_config({"env": "bcn", "alg": alg})
+    tuned = resolve_train_config({"env": "hallway", "alg": alg})
     assert tuned.profile == "tuned"
     for key, value in TUNED_DEFAULTS.items():
         assert getattr(tuned, key) == value, key
     assert tuned.monotonic_mixer is monotonic
-    assert (tuned.batch_size, tuned.agent_net) == (128, "gru"), "the env's paper column stays beneath"
+    assert (tuned.critic_lr, tuned.agent_net) == (0.0005, "gru"), "the env's paper column stays beneath"
+    robots = resolve_train_config({"env": "bcn", "alg": alg})
+    assert (robots.agent_net, robots.chunk_len, robots.batch_size, robots.updates_per_iteration) == (
+        "mlp",
+        10,
+        64,
+        16,
+    )
+    assert robots.monotonic_mixer and robots.critic_lr == 0.003 and robots.kappa == 1
     cartpole = resolve_train_config({"env": "multi_cartpole", "alg": alg})
     assert (cartpole.agent_net, cartpole.chunk_len, cartpole.batch_size, cartpole.time_input) == (
         "mlp",

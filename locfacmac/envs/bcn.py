@@ -49,9 +49,25 @@ MOVES = ((0.0, 0.0), (-1.0, 0.0), (1.0, 0.0), (0.0, -1.0), (0.0, 1.0))
 # The paper's table for the BCN column: epsilon anneal time, batch size (episodes) and the
 # critic/mixer learning rate.
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 128, "critic_lr": 0.0005}
-# Only the tuned profile's general settings (time inputs; signed critic mixers for the
-# actor-critic learners): nothing was tuned for bcn itself (BENCHMARKS.md, "Learning").
-TUNED_DEFAULTS: dict = {}
+# Many cheap updates, as on multi_cartpole: one feed-forward net shared by the robots with
+# their ids, 16 updates per iteration on 64 pieces of 10 steps, a faster critic and a
+# shorter anneal, and monotonic critic mixers.  Screened on continuous actions (seed 0,
+# 40k steps: signed mixers left both learners at random play); then Loc-FACMAC over
+# singletons with kappa 0 reached 81% of the reference over 5 continuous seeds and 99% on
+# discrete seed 0 within 100k steps, where the paper's settings stayed near random play
+# for 120k (BENCHMARKS.md, "Continuous actions" and "Learning").  The value learners were
+# not measured at these settings.
+TUNED_DEFAULTS = {
+    "agent_net": "mlp",
+    "share_params": True,
+    "agent_id": True,
+    "chunk_len": 10,
+    "batch_size": 64,
+    "updates_per_iteration": 16,
+    "critic_lr": 0.003,
+    "epsilon_anneal_steps": 30_000,
+    "monotonic_mixer": True,
+}
 
 
 @dataclass(frozen=True)

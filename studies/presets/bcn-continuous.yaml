@@ -1,7 +1,7 @@
 # Continuous bcn, 3 x 3: each robot takes a 2-D velocity command.  Loc-FACMAC over one
 # robot per block (kappa 0: each block's critic on its own robot; kappa 1: on its region
 # neighbours) against FACMAC, both on the deterministic actor-critic learner, 5 seeds.
-# The training settings were screened on seed 0 at 40,000 steps (BENCHMARKS.md,
+# bcn's tuned defaults, screened here on seed 0 at 40,000 steps (BENCHMARKS.md,
 # "Continuous actions"): many updates on short pieces of a feed-forward actor shared with
 # agent ids, a faster critic, and monotonic critic mixers (with signed ones neither
 # learner rose above random play).  Discovery on the simulator (--mode rollout, sampled
@@ -20,7 +20,5 @@ algorithms: [locfacmac, facmac]
 kappas: [0, 1]
 seeds: [0, 1, 2, 3, 4]
 steps: 100000
-train: {threads: 1, agent_net: mlp, share_params: true, agent_id: true, chunk_len: 10,
-        batch_size: 64, updates_per_iteration: 16, critic_lr: 0.003,
-        epsilon_anneal_steps: 30000, monotonic_mixer: true, log_interval: 10000}
+train: {threads: 1, log_interval: 10000}
 evaluation: {episodes: 64}
