@@ -100,7 +100,8 @@ def test_a_resolved_config_holds_no_unfilled_field_and_reads_back_from_its_plain
         {"env": "bcn", "alg": "lomaq", "partition": "[[0, 1, 2], [3, 4, 5], [6, 7, 8]]"}
     )
     assert all(getattr(config, f.name) is not None for f in dataclasses.fields(TrainConfig))
-    assert (config.batch_size, config.target_update_rate, config.kappa) == (128, 0.01, 1)
+    # bcn's tuned batch, the value learner's target rate, the default kappa
+    assert (config.batch_size, config.target_update_rate, config.kappa) == (64, 0.01, 1)
     assert train_config_from_dict(config.to_dict(), "test") == config
     json.dumps(config.to_dict())  # the plain form is plain
 
