@@ -133,7 +133,8 @@ def main() -> None:
         return statistics.median(values) if len(values) == len(found[side]) else float("nan")
 
     print(
-        f"{args.alg} on {args.env} {env_args or ''}, reference {reference:.4g}, seeds {seeds}, one thread "
+        f"{args.alg} on {' '.join(filter(None, [args.env, str(env_args or '')]))}, reference {reference:.4g}, "
+        f"seeds {seeds}, one thread "
         "each, the two sides of a seed side by side"
     )
     for k, name in ((1, "wall s to 50%"), (3, "wall s to 90%"), (0, "steps to 50%"), (2, "steps to 90%")):
