@@ -1,7 +1,8 @@
 """Running one cell, in whatever process or node a backend gives it.
 
 ``run_cell`` trains (resuming from the cell's checkpoint when one is there), evaluates
-``final.pt`` greedily and writes ``result.json`` last, so a cell with a ``result.json``
+``final.pt`` and ``best.pt`` (the best greedy test's weights) greedily on the same episodes
+and writes ``result.json`` last, so a cell with a ``result.json``
 whose status is ``done`` is finished and anything else is partial.  Errors (a diverged
 run, bad input, a crash in the learner) are caught and recorded in ``result.json`` as
 ``failed`` with the error line, so one failing cell never stops the others.
@@ -49,6 +50,8 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
     try:
         trained = train(train_config_from_dict(config, cell_dir), out, resume=True, show_progress=False)
         final = evaluate(out / "final.pt", episodes, seed=eval_seed)
+        # A run that was never tested (a log interval past its steps) has no best.pt.
+        best = evaluate(out / "best.pt", episodes, seed=eval_seed) if (out / "best.pt").is_file() else None
         result = {
             "status": "done",
             "t_env": trained.t_env,
@@ -60,6 +63,9 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
             "final_returns": list(final.returns),
             "reference": final.reference,
             "final_fraction_of_reference": final.fraction_of_reference,
+            "best_return": best.mean if best else float("nan"),
+            "best_return_low": best.low if best else float("nan"),
+            "best_return_high": best.high if best else float("nan"),
         }
     except Exception as error:  # noqa: BLE001 - every failure is recorded, the study goes on
         line = str(error).splitlines()[0] if str(error) else type(error).__name__

@@ -138,15 +138,16 @@ def steps_text(value: float) -> str:
 
 def final_table(table: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| variant | blocks | mixer cost | seeds | final return (95% CI) | of reference | IQM | AUC | steps to 90% "
-        "| wall s to 90% of reference | wall s |",
-        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|",
+        "| variant | blocks | mixer cost | seeds | final return (95% CI) | of reference | IQM | best.pt | AUC "
+        "| steps to 90% | wall s to 90% of reference | wall s |",
+        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in sorted(table, key=lambda r: -r["final_mean"] if r["seeds"] else math.inf):
         lines.append(
             f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
             f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
-            f"{percent(r['final_fraction_mean'])} | {fmt(r['final_iqm'])} | {fmt(r['auc_mean'])} | "
+            f"{percent(r['final_fraction_mean'])} | {fmt(r['final_iqm'])} | {fmt(r['best_mean'])} | "
+            f"{fmt(r['auc_mean'])} | "
             f"{steps_text(r['steps_to_90_median'])} | {fmt(r['wall_s_to_90_reference_median'], 4)} | "
             f"{fmt(r['wall_s_mean'], 4)} |"
         )
@@ -247,7 +248,9 @@ def env_section(
         "",
         f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
         "stratified-bootstrap interval; 'of reference' is the mean over seeds of the final return as a share of "
-        "the env's scripted reference policy (`locfac envs reference`); AUC is the learning curve's mean "
+        "the env's scripted reference policy (`locfac envs reference`); best.pt is the mean over seeds of "
+        "the same episodes' return under each cell's `best.pt`, the weights of its best greedy test during "
+        "training (selected on the tests, so it is an optimistic figure); AUC is the learning curve's mean "
         "height; steps to 90% is the median first step reaching 90% of the best test return seen on this "
         "env; wall s to 90% of reference is the median training time to the first greedy test at 90% of the "
         "reference, over the seeds that got there.",

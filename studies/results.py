@@ -4,6 +4,8 @@ Per cell (``results.csv``):
 
 - ``final_return``: mean greedy return of ``final.pt`` over the study's evaluation
   episodes (fixed evaluation seed, so every cell faces the same start states);
+- ``best_return``: the same for ``best.pt``, the weights of the cell's best greedy test
+  during training (chosen on those tests, so optimistic; NaN for cells run before it);
 - ``auc``: the area under the greedy test-return curve of ``metrics.csv`` divided by its
   length in env steps, i.e. the curve's mean height (trapezoid rule);
 - ``steps_to_90``: the first logged env step at which the test return reached 90% of the
@@ -13,8 +15,8 @@ Per cell (``results.csv``):
   |N_kappa(J)|), ``largest_neighbourhood``, the blocks, the status and any error.
 
 Across seeds (``aggregates.csv``, one row per env and variant): mean final return and
-its 95% stratified-bootstrap interval, interquartile mean, median, mean AUC and wall
-time.  ``comparisons.csv``: Loc-FACMAC's best variant against every other algorithm's
+its 95% stratified-bootstrap interval, interquartile mean, median, mean ``best_return``,
+mean AUC and wall time.  ``comparisons.csv``: Loc-FACMAC's best variant against every other algorithm's
 best, as the improvement in percent and the probability of improvement.
 ``marl_eval.json`` holds the same evaluations in marl-eval's raw-data layout
 (env -> task -> algorithm -> run -> step_k / absolute_metrics).
@@ -57,6 +59,7 @@ RESULT_COLUMNS = (
     "final_return_low",
     "final_return_high",
     "final_fraction_of_reference",
+    "best_return",
     "best_test_return",
     "auc",
     "steps_to_90",
@@ -88,6 +91,7 @@ AGGREGATE_COLUMNS = (
     "final_iqm",
     "final_median",
     "final_fraction_mean",
+    "best_mean",
     "auc_mean",
     "steps_to_90_median",
     "wall_s_to_50_reference_median",
@@ -148,6 +152,8 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
                 "final_return_low": result.get("final_return_low", float("nan")),
                 "final_return_high": result.get("final_return_high", float("nan")),
                 "final_fraction_of_reference": fraction(result) if done else float("nan"),
+                # studies run before cells kept best.pt have no best_return
+                "best_return": result.get("best_return", float("nan")) if done else float("nan"),
                 **{
                     f"wall_s_to_{pct}_reference": wall_to_reference(out / cell.path, pct / 100)
                     for pct in (50, 90)
@@ -226,6 +232,7 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "final_iqm": iqm(scores) if len(scores) else float("nan"),
                 "final_median": float(np.median(scores)) if len(scores) else float("nan"),
                 "final_fraction_mean": nanmean([r["final_fraction_of_reference"] for r in mine]),
+                "best_mean": nanmean([r["best_return"] for r in mine]),
                 **{
                     f"wall_s_to_{pct}_reference_median": nanmedian(
                         [r[f"wall_s_to_{pct}_reference"] for r in mine]

@@ -2,6 +2,7 @@
 cell, and the Ray backend against the local one."""
 
 import csv
+import json
 import os
 import re
 import signal
@@ -14,6 +15,7 @@ import networkx as nx
 import pytest
 import yaml
 
+from locfacmac.evaluation import evaluate
 from studies.cli import main
 from studies.pipeline import run_study
 from studies.results import TIMING
@@ -54,6 +56,19 @@ def finished(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     summary = run_study(study_from_mapping(TINY), out, workers=2, show_progress=False)
     return out, summary
+
+
+def test_each_cell_evaluates_its_best_weights_on_the_final_weights_episodes(finished):
+    out, _ = finished
+    seed = study_from_mapping(TINY).evaluation.seed
+    found = []
+    for path in sorted(out.rglob("result.json")):
+        result = json.loads(path.read_text())
+        assert result["best_return"] == evaluate(path.parent / "best.pt", 8, seed=seed).mean
+        assert result["final_return"] == evaluate(path.parent / "final.pt", 8, seed=seed).mean
+        found.append(result["best_return"])
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert len(found) == 2 and sorted(float(r["best_return"]) for r in rows) == pytest.approx(sorted(found))
 
 
 def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):

@@ -21,6 +21,7 @@ def row(alg, partition, seed, final, n_blocks):
         "steps_to_90": float("nan"),
         "wall_s": 1.0,
         "final_fraction_of_reference": float("nan"),
+        "best_return": float("nan"),
         "wall_s_to_50_reference": float("nan"),
         "wall_s_to_90_reference": float("nan"),
     }
