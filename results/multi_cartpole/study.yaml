@@ -9,7 +9,7 @@ envs:
 discovery:
   enabled: true
   steps: 60000
-  num_envs: 8
+  num_envs: null
   seed: 0
   set: {}
 partitions:
@@ -43,10 +43,11 @@ kappas:
 seeds:
 - 0
 - 1
-- 2
 steps: 100000
 train:
   threads: 1
+settings:
+  default: {}
 evaluation:
   episodes: 32
   seed: 12345
