@@ -64,8 +64,6 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
             "reference": final.reference,
             "final_fraction_of_reference": final.fraction_of_reference,
             "best_return": best.mean if best else float("nan"),
-            "best_return_low": best.low if best else float("nan"),
-            "best_return_high": best.high if best else float("nan"),
         }
     except Exception as error:  # noqa: BLE001 - every failure is recorded, the study goes on
         line = str(error).splitlines()[0] if str(error) else type(error).__name__

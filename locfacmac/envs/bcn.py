@@ -55,8 +55,8 @@ TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 128, "critic_lr
 # 40k steps: signed mixers left both learners at random play); then Loc-FACMAC over
 # singletons with kappa 0 reached 81% of the reference over 5 continuous seeds and 99% on
 # discrete seed 0 within 100k steps, where the paper's settings stayed near random play
-# for 120k (BENCHMARKS.md, "Continuous actions" and "Learning").  The value learners were
-# not measured at these settings.
+# for 120k (BENCHMARKS.md, "Continuous actions" and "Learning").  LOMAQ (singletons,
+# kappa 0) reached 99.7% on seed 0 within 100k steps too; QMIX's one mixer only 25%.
 TUNED_DEFAULTS = {
     "agent_net": "mlp",
     "share_params": True,
