@@ -3,6 +3,9 @@
 The discrete learners act the same way: the argmax of their recurrent per-agent net
 (Q-values for the value learner, actor logits for the actor-critic one), with probability
 epsilon replaced by a uniform random action.  Epsilon anneals linearly (paper's table).
+Who explores is drawn per agent (the paper's), or per block of the partition
+(``TrainConfig.exploration="block"``): then a block's members explore on the same steps,
+so the joint deviations a group must try together come at epsilon, not epsilon squared.
 Where actions are continuous the net's outputs pass through tanh, scaled to the bounds,
 and Gaussian noise explores instead: ``epsilon`` is then its standard deviation as a
 share of the bound (``TrainConfig.noise_start`` to ``noise_finish``), clipped to
@@ -36,13 +39,22 @@ def exploration_at(config: Any, continuous: bool, t_env: int) -> float:
 
 
 def exploration_draws(
-    shape: torch.Size, n_actions: int, generator: torch.Generator | None, device: torch.device | str = "cpu"
+    shape: torch.Size | tuple[int, int],
+    n_actions: int,
+    generator: torch.Generator | None,
+    device: torch.device | str = "cpu",
+    block_of: Tensor | None = None,
 ) -> tuple[Tensor, Tensor]:
-    """The two draws of epsilon-greedy play, in the actor's order: the uniforms that decide
-    who explores (``u < epsilon``) and the random actions they take.  At epsilon 1 every
-    action is the random one, so uniform play can skip the net and stay draw-for-draw equal."""
+    """The two draws of epsilon-greedy play ``[B, N]``, in the actor's order: the uniforms
+    that decide who explores (``u < epsilon``) and the random actions they take.  With
+    ``block_of`` (``[N]``, each agent's block) one uniform per block is drawn and shared by
+    its members.  At epsilon 1 every action is the random one, so uniform play can skip the
+    net and stay draw-for-draw equal."""
     cpu = generator.device if generator is not None else "cpu"
-    u = torch.rand(shape, generator=generator, device=cpu)
+    drawn = shape if block_of is None else (shape[0], int(block_of.max()) + 1)
+    u = torch.rand(drawn, generator=generator, device=cpu)
+    if block_of is not None:
+        u = u[:, block_of.cpu()]
     random = torch.randint(0, n_actions, shape, generator=generator, device=cpu)
     return u.to(device), random.to(device)  # drawn on the CPU: one stream, whatever the device
 
@@ -54,12 +66,16 @@ def bounded(out: Tensor, bound: float) -> Tensor:
 
 class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
-    step of its episode (episodes start together at :meth:`reset`)."""
+    step of its episode (episodes start together at :meth:`reset`).  ``block_of`` (``[N]``,
+    ``Partition.block_of``): epsilon's draw of who explores is made per block."""
 
-    def __init__(self, net: AgentNet, inputs: InputSpec, noise_clip: float = 0.0) -> None:
+    def __init__(
+        self, net: AgentNet, inputs: InputSpec, noise_clip: float = 0.0, block_of: Tensor | None = None
+    ) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
         # continuous actions: the exploration noise's clip (share of the bound; 0: none)
         self.noise_clip = noise_clip
+        self.block_of = block_of
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
         self.t: Tensor | None = None
@@ -89,7 +105,9 @@ class AgentActor:
             return actions
         actions = out.argmax(-1)  # [B, N]
         if epsilon > 0:
-            u, random = exploration_draws(actions.shape, self.n_actions, generator, actions.device)
+            u, random = exploration_draws(
+                actions.shape, self.n_actions, generator, actions.device, self.block_of
+            )
             actions = torch.where(u < epsilon, random, actions)
         self.last = actions
         return actions

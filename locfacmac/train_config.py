@@ -55,6 +55,7 @@ FALLBACK_ENV_DEFAULTS: dict[str, Any] = {
     "critic_lr": 0.0005,
 }
 OPTIMISERS = ("adam", "rmsprop")
+EXPLORATIONS = ("agent", "block")
 PROFILES = ("tuned", "paper")
 # The tuned profile's settings for every env and learner (BENCHMARKS.md, "Learning"):
 # the time in every net's inputs, because the tasks are time-limited (without it a critic's
@@ -93,6 +94,9 @@ class TrainConfig:
     epsilon_start: float = 1.0
     epsilon_finish: float = 0.05
     epsilon_anneal_steps: int
+    # who epsilon picks to explore: each agent on its own ("agent", the paper's) or each
+    # block of the partition, its members on the same steps ("block": joint deviations)
+    exploration: str = "agent"
     batch_size: int  # episodes per update
     critic_lr: float  # critic and mixer (value learner: agent nets and mixer)
     actor_lr: float = 0.0025
@@ -216,6 +220,15 @@ class TrainConfig:
                 f"{name}: optimiser must be one of {', '.join(OPTIMISERS)}, got {self.optimiser!r}"
             )
         check_device(self.device, name)
+        if self.exploration not in EXPLORATIONS:
+            raise InvalidInput(
+                f"{name}: exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
+            )
+        if self.exploration == "block" and has_continuous_actions(self.env, **self.env_args):
+            raise InvalidInput(
+                f"{name}: exploration='block' shares epsilon-greedy's draws within a block, but "
+                f"{self.env} here has continuous actions, explored by Gaussian noise; use exploration='agent'"
+            )
         if self.time_input not in TIME_INPUTS:
             raise InvalidInput(
                 f"{name}: time_input must be one of {', '.join(TIME_INPUTS)}, got {self.time_input!r}"

@@ -169,6 +169,13 @@ def metric_columns(n_blocks: int, reference: bool) -> list[str]:
     ]
 
 
+def training_actor(run: Run) -> AgentActor:
+    """The actor that collects ``run``'s episodes, exploring as its config says."""
+    config = run.config
+    block_of = torch.tensor(run.partition.block_of()) if config.exploration == "block" else None
+    return AgentActor(run.learner.policy, run.learner.inputs, config.noise_clip, block_of)
+
+
 def test_seed(config: TrainConfig, index: int) -> int:
     """A fresh, reproducible set of test episodes for the ``index``-th test."""
     return 1_000_003 * (index + 1) + config.seed
@@ -205,7 +212,7 @@ def train(
         write_text(out / "config.yaml", yaml.safe_dump(config.to_dict(), sort_keys=False))
         reset_window(state)
     logs = RunLogs(out, config.logger, config.to_dict(), log.read())
-    actor = AgentActor(run.learner.policy, run.learner.inputs, config.noise_clip)
+    actor = training_actor(run)
     started = time.perf_counter() - state.wall_s
     bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
     bar.update(min(state.t_env, config.steps))

@@ -185,6 +185,7 @@ CASES = [
     ([*T, "--set", "nope=1"], "unknown setting 'nope'"),
     ([*T, "--set", "lr"], "expects KEY=VALUE"),
     ([*T, "--set", "optimiser=sgd"], "optimiser must be one of adam, rmsprop"),
+    ([*T, "--set", "exploration=team"], "exploration must be one of agent, block, got 'team'"),
     ([*T, "--set", "target_update_rate=0"], "target_update_rate must be above 0"),
     ([*T, "--set", "share_params=1"], "share_params must be true or false"),
     ([*T, "--set", "time_input=clock"], "time_input must be one of none, fraction, onehot"),

@@ -1,17 +1,18 @@
-"""The learners' options beyond the paper: time inputs, optimistic TD weighting and the
-actor-critic's non-monotonic mixer."""
+"""The learners' options beyond the paper: time inputs, optimistic TD weighting, the
+actor-critic's non-monotonic mixer and exploration drawn per block."""
 
 import pytest
 import torch
 
 from groundwork.errors import InvalidInput
-from locfacmac.acting import AgentActor
+from locfacmac.acting import AgentActor, exploration_draws
 from locfacmac.buffer import collect_episodes
 from locfacmac.learners.common import block_td_loss
 from locfacmac.learners.inputs import InputSpec
 from locfacmac.mixer import BlockMixers
+from locfacmac.networks import FeedForwardAgents
 from locfacmac.train_config import resolve_train_config
-from locfacmac.training import build_run
+from locfacmac.training import build_run, training_actor
 
 SMALL = {"groups": [[0, 1], [2, 3, 4]], "chain_length": 3, "episode_limit": 12}
 
@@ -106,3 +107,45 @@ def test_every_option_together_trains(alg):
     run.buffer.insert(collect_episodes(run.env, lambda obs, s, t: actor(obs, 0.5, run.generator)))
     losses = run.learner.update(run.buffer.sample(4, run.generator), run.generator)
     assert all(torch.isfinite(torch.tensor(v)) for v in losses.values())
+
+
+def test_block_exploration_draws_who_explores_once_per_block():
+    block_of = torch.tensor([0, 0, 1, 1, 1])
+    u, random = exploration_draws((500, 5), 3, torch.Generator().manual_seed(0), block_of=block_of)
+    assert u.shape == random.shape == (500, 5)
+    assert torch.equal(u[:, 0], u[:, 1]) and torch.equal(u[:, 2], u[:, 4]) and torch.equal(u[:, 3], u[:, 4])
+    assert not torch.equal(u[:, 0], u[:, 2])  # blocks draw apart
+    assert not torch.equal(random[:, 0], random[:, 1])  # members still draw their own actions
+    alone, _ = exploration_draws((500, 5), 3, torch.Generator().manual_seed(0))
+    assert not torch.equal(alone[:, 0], alone[:, 1])
+
+
+@pytest.mark.parametrize(
+    ("exploration", "both"), [("agent", (0.5 * 2 / 3) ** 2), ("block", 0.5 * (2 / 3) ** 2)]
+)
+def test_a_blocks_members_deviate_together_as_often_as_exploration_says(exploration, both):
+    # a net whose greedy action is always 0, so any other action is an exploring one
+    spec = InputSpec(obs_dim=2, n_agents=4, n_actions=3, episode_limit=10_000)
+    net = FeedForwardAgents(4, spec.dim, 3)
+    with torch.no_grad():
+        net.head.weight.zero_()
+        net.head.bias.copy_(torch.tensor([[10.0, 0.0, 0.0]]))
+    block_of = torch.tensor([0, 0, 1, 1]) if exploration == "block" else None
+    actor, generator = AgentActor(net, spec, block_of=block_of), torch.Generator().manual_seed(1)
+    actor.reset(64)
+    deviate = torch.cat([actor(torch.zeros(64, 4, 2), 0.5, generator) != 0 for _ in range(200)])
+    together = (deviate[:, 0] & deviate[:, 1]).float().mean().item()
+    assert together == pytest.approx(both, abs=0.01)  # 12,800 draws: a standard error of 0.004
+    assert deviate.float().mean().item() == pytest.approx(0.5 * 2 / 3, abs=0.01)
+
+
+def test_training_explores_by_the_blocks_of_its_partition_where_asked():
+    run = build_run(small(alg="lomaq", exploration="block"))
+    assert training_actor(run).block_of.tolist() == [0, 0, 1, 1, 1]
+    assert training_actor(build_run(small(alg="lomaq"))).block_of is None
+    with pytest.raises(InvalidInput, match="exploration must be one of agent, block, got 'team'"):
+        small(alg="lomaq", exploration="team")
+    with pytest.raises(InvalidInput, match="has continuous actions, explored by Gaussian noise"):
+        resolve_train_config(
+            {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "exploration": "block"}
+        )
