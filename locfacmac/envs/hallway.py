@@ -39,8 +39,20 @@ PAPER_GROUPS = ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
 TRAIN_DEFAULTS = {"epsilon_anneal_steps": 100_000, "batch_size": 64, "critic_lr": 0.0005}
 # The tuned profile here (BENCHMARKS.md, "Learning"): with the time inputs and signed
 # critic mixers, whole episodes in batches of 32 and exploration annealed over 10k steps
-# got above "everyone walks" on the 2 x 2 hallway most consistently and soonest.
-TUNED_DEFAULTS = {"batch_size": 32, "epsilon_anneal_steps": 10_000}
+# got above "everyone walks" on the 2 x 2 hallway most consistently and soonest.  Past
+# about 1.5 of 2, a group's way to arrive together from every start is a change both
+# members must make, worth nothing to either alone while its partner never makes it: each
+# actor's gradient towards it is proportional to the chance that its partner already does.
+# The actor-critic's logit penalty of 0.05 (FACMAC's 0.001) keeps the actors stochastic
+# enough, and exploring per group lets the critics see both members deviate together:
+# together they took Loc-FACMAC to the maximum on 4 of 5 seeds within 50k steps (0 of 5
+# before, 3 of 5 with the penalty alone).
+TUNED_DEFAULTS = {
+    "batch_size": 32,
+    "epsilon_anneal_steps": 10_000,
+    "actor_logit_reg": 0.05,
+    "exploration": "block",
+}
 # Discovery: a group scores only when all its members reach the goal on the same step.
 # Under uniform play a 3-agent group does so about 4.7 times per 100,000 env steps (a
 # 2-agent group about 110 times), and learners that walk straight to the goal never make

@@ -1,7 +1,7 @@
 # The learner options measured one at a time (BENCHMARKS.md, "Learning"): the tuned
 # profile (the defaults, "default"), the paper's table ("paper"), and the tuned profile
-# with one of its choices undone each, or one option it leaves off (optimistic TD
-# weighting, exploration drawn per block).  Loc-FACMAC and LOMAQ over the reward groups on
+# with one of its choices undone each, or the option it leaves off (optimistic TD
+# weighting).  Loc-FACMAC and LOMAQ over the reward groups on
 # the 2 x 2 hallway (50k steps, the learning goal's budget) and the paper's 12-agent
 # hallway (2M steps); 5 seeds.  No discovery: the partition is fixed.
 name: ablation-learning
@@ -29,4 +29,5 @@ settings:
   whole-episodes: {chunk_len: 0, batch_size: 64, updates_per_iteration: 1}
   monotonic: {monotonic_mixer: true}
   optimistic: {optimistic_weight: 0.5}
-  block-exploration: {exploration: block}
+  exploration-per-agent: {exploration: agent}
+  facmac-logit-penalty: {actor_logit_reg: 0.001}
