@@ -74,7 +74,8 @@ RESULT_COLUMNS = (
     "blocks",
     "error",
 )
-TIMING = ("wall_s", "env_steps_per_s")
+# the columns that measure time, which differ between two runs of the same cells
+TIMING = ("wall_s_to_50_reference", "wall_s_to_90_reference", "wall_s", "env_steps_per_s")
 AGGREGATE_COLUMNS = (
     "env",
     "variant",

@@ -142,7 +142,7 @@ def test_a_blocks_members_deviate_together_as_often_as_exploration_says(explorat
 def test_training_explores_by_the_blocks_of_its_partition_where_asked():
     run = build_run(small(alg="lomaq", exploration="block"))
     assert training_actor(run).block_of.tolist() == [0, 0, 1, 1, 1]
-    assert training_actor(build_run(small(alg="lomaq"))).block_of is None
+    assert training_actor(build_run(small(alg="lomaq", exploration="agent"))).block_of is None
     with pytest.raises(InvalidInput, match="exploration must be one of agent, block, got 'team'"):
         small(alg="lomaq", exploration="team")
     with pytest.raises(InvalidInput, match="has continuous actions, explored by Gaussian noise"):
