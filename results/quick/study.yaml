@@ -43,6 +43,8 @@ train:
   log_interval: 1000
   test_episodes: 32
   checkpoint_interval: 5000
+settings:
+  default: {}
 evaluation:
   episodes: 200
   seed: 12345
