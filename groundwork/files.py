@@ -8,7 +8,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from groundwork.errors import InvalidInput
+from groundwork.errors import InvalidInput, WriteFailed
 
 _UMASK = os.umask(0)
 os.umask(_UMASK)
@@ -20,18 +20,37 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
     The rename is atomic on POSIX, so readers see either the old file or the whole
     new one.  On any exception the temporary file is removed and ``path`` is untouched.
+    A write the file system refuses (a full disk, a quota, a folder made read-only)
+    is raised as :class:`WriteFailed` naming ``path``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs are ordinary files
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        os.close(fd)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs are ordinary files
+    except OSError as error:
+        raise WriteFailed(path, error) from error
     try:
         yield Path(tmp)
         os.replace(tmp, path)
+    except OSError as error:
+        Path(tmp).unlink(missing_ok=True)
+        raise WriteFailed(path, error) from error
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def append_line(path: str | Path, line: str) -> None:
+    """Append one line to ``path`` (a log that grows as a run goes); a refused write is
+    :class:`WriteFailed`.  A line cut short by a full disk is dropped on resume, which
+    keeps only the rows its checkpoint counted."""
+    try:
+        with open(path, "a") as handle:
+            handle.write(line + "\n")
+    except OSError as error:
+        raise WriteFailed(path, error) from error
 
 
 def writable_dir(path: str | Path, flag: str) -> Path:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from locfacmac.env_faults import check_finite, env_call
 from locfacmac.envs.base import VecEnv
 
 
@@ -77,6 +78,7 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
     ``act(obs [B,N,obs_dim], state [B,state_dim], t) -> actions [B,N]``.  The env must
     use ``autoreset_mode="disabled"``: copies that finish early freeze until every copy
     is done, and their remaining steps are masked out.  ``seed`` reseeds the env first.
+    The env's own errors and non-finite values are :class:`EnvFailed` (``env_faults``).
     """
     if env.autoreset_mode != "disabled":
         raise ValueError("collect_episodes needs an env built with autoreset_mode='disabled'")
@@ -89,12 +91,12 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
     rewards = torch.zeros(B, T, N, device=dev)
     terminated = torch.zeros(B, T, device=dev)
     mask = torch.zeros(B, T, device=dev)
-    obs, state = env.reset(seed)
+    obs, state = env_call(env, "reset", env.reset, seed)
     obs_buf[:, 0], state_buf[:, 0] = obs, state
     running = torch.ones(B, dtype=torch.bool, device=dev)
     for t in range(T):
         chosen = act(obs, state, t)
-        obs, state, r, term, trunc, _ = env.step(chosen)
+        obs, state, r, term, trunc, _ = env_call(env, "a step", env.step, chosen)
         actions[:, t], rewards[:, t] = chosen, r
         terminated[:, t] = (term & running).float()
         mask[:, t] = running.float()
@@ -102,6 +104,7 @@ def collect_episodes(env: VecEnv, act: Act, seed: int | None = None) -> EpisodeB
         running = running & ~(term | trunc)
         if not bool(running.any()):
             break
+    check_finite(env, rewards=rewards, observations=obs_buf, state=state_buf)
     return EpisodeBatch(obs_buf, state_buf, actions, rewards, terminated, mask)
 
 

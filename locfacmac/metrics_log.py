@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from groundwork.errors import InvalidInput
-from groundwork.files import write_text
+from groundwork.files import append_line, write_text
 from groundwork.tables import Value, format_value, read_rows
 
 TIMING_COLUMNS = ("wall_s", "env_steps_per_s")  # the columns that differ between identical runs
@@ -40,7 +40,5 @@ class MetricsLog:
         return read_rows(self.path)
 
     def append(self, row: Mapping[str, Any]) -> None:
-        line = ",".join(format_value(row.get(c)) for c in self.columns)
-        with self.path.open("a") as handle:
-            handle.write(line + "\n")
+        append_line(self.path, ",".join(format_value(row.get(c)) for c in self.columns))
         self.rows += 1

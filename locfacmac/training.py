@@ -14,6 +14,7 @@ checkpoints are only taken between iterations.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,9 +23,12 @@ from typing import Any
 import torch
 import yaml
 
-from groundwork.errors import InvalidInput, TrainingDiverged
+from groundwork import stopping
+from groundwork.errors import EnvFailed, Fault, InvalidInput, TrainingDiverged
 from groundwork.files import writable_dir, write_text
+from groundwork.locks import exclusive_folder
 from groundwork.progress import progress_bar
+from groundwork.stopping import Stopped
 from groundwork.tables import read_rows
 from locfacmac.acting import AgentActor, exploration_at
 from locfacmac.algorithms import algorithm
@@ -195,16 +199,28 @@ FINAL_METRICS = ("test_return_mean", "test_fraction_of_reference", "return_mean"
 def train(
     config: TrainConfig, out: str | Path, resume: bool = False, show_progress: bool = True
 ) -> TrainResult:
-    """Train ``config.alg`` over ``config.partition`` for ``config.steps`` env steps into ``out``."""
+    """Train ``config.alg`` over ``config.partition`` for ``config.steps`` env steps into ``out``.
+
+    ``out`` is this process's alone while it trains (``groundwork.locks``).  A signal
+    that :mod:`groundwork.stopping` routes stops the run after the iteration under way,
+    with a checkpoint written (:class:`Stopped`).  A fault of the disk or of the env
+    (:class:`Fault`) says where the last complete checkpoint is."""
     out = Path(out)
+    with exclusive_folder(out), stopping.safe_points():
+        return train_in(config, out, resume, show_progress)
+
+
+def train_in(config: TrainConfig, out: Path, resume: bool, show_progress: bool) -> TrainResult:
     checkpoint_path, final_path, best_path = out / "checkpoint.pt", out / "final.pt", out / "best.pt"
     saved = prepare_output(config, out, resume)
     run = build_run(config)
     columns = metric_columns(len(run.partition), run.reference is not None)
     log = MetricsLog(out / "metrics.csv", columns)
     state = Progress(next_log=config.log_interval, next_checkpoint=config.checkpoint_interval)
+    checkpointed = None  # the t_env of the last complete checkpoint.pt
     if saved is not None:
         state = restore(run, saved)
+        checkpointed = state.t_env
         log.start(keep_rows=state.rows)
         state.finished = state.t_env >= config.steps  # a longer --steps continues a finished run
     else:
@@ -216,6 +232,13 @@ def train(
     started = time.perf_counter() - state.wall_s
     bar = progress_bar(config.steps, f"train {config.alg} on {config.env}", show_progress, unit="step")
     bar.update(min(state.t_env, config.steps))
+
+    def save() -> None:
+        nonlocal checkpointed
+        logs.flush()
+        save_checkpoint(checkpoint_path, snapshot(run, state))
+        checkpointed = state.t_env
+
     try:
         while state.t_env < config.steps:
             epsilon = exploration_at(config, run.env.continuous, state.t_env)
@@ -253,10 +276,15 @@ def train(
             if state.t_env >= config.steps:
                 state.finished = True
             if state.t_env >= state.next_checkpoint or state.finished:
-                logs.flush()
-                save_checkpoint(checkpoint_path, snapshot(run, state))
+                save()
                 while state.next_checkpoint <= state.t_env:
                     state.next_checkpoint += config.checkpoint_interval
+            signum = stopping.requested()
+            if signum is not None and not state.finished:
+                if checkpointed != state.t_env:
+                    save()
+                raise Stopped(signum, f"a checkpoint at t_env {state.t_env:,} in {checkpoint_path}")
+        save_checkpoint(final_path, trained_policy(run))
     except TrainingDiverged as error:
         where = (
             f"the last good checkpoint is {checkpoint_path}"
@@ -266,10 +294,22 @@ def train(
         message = f"training diverged at t_env {state.t_env}: {error}; {where}"
         write_text(out / FAILED, message + "\n")  # says why this folder holds no result
         raise TrainingDiverged(message) from None
+    except Fault as error:
+        where = (
+            f"the last complete checkpoint is at t_env {checkpointed:,} ({checkpoint_path})"
+            if checkpointed is not None
+            else "no checkpoint was complete yet"
+        )
+        at = f" after t_env {state.t_env:,}" if isinstance(error, EnvFailed) else ""
+        error.args = (f"{error}{at}; {where}",)
+        raise
     finally:
         bar.close()
-        logs.close()
-    save_checkpoint(final_path, trained_policy(run))
+        try:
+            logs.close()
+        except Fault:
+            if sys.exc_info()[0] is None:
+                raise  # else the error under way says more than a second write refused
     return result(out, state)
 
 

@@ -24,13 +24,15 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from groundwork import jsonfile
+from groundwork import jsonfile, stopping
 from groundwork.errors import InvalidInput
 from groundwork.files import write_text
 from studies.cell_run import RESULT, pack_dir, read_result, run_cell, unpack_dir
 from studies.cells import Cell
 
 BACKENDS = ("local", "ray")
+# a Ray cell that a stop reached: it has a checkpoint and no result, and a re-run resumes it
+STOPPED_RESULT = {"status": "stopped", "error": "stopped by a signal at a checkpoint; a re-run resumes it"}
 TOKEN = ".study_token"
 POLL_S = 2.0  # how often the progress callback runs
 WORKER_POLL_S = 0.2  # how often finished local workers are looked for
@@ -74,17 +76,14 @@ def run_local(
                 cell = running.pop(proc)
                 result = read_result(study_dir / cell.path)
                 if result is None or proc.returncode != 0:
-                    result = record_failure(
-                        study_dir / cell.path,
-                        f"the worker process died (exit code {proc.returncode}: killed for memory, or a "
-                        "crash outside Python)",
-                    )
+                    result = record_failure(study_dir / cell.path, worker_end(proc.returncode))
                 yield cell, result
             if on_tick is not None and (ended or time.monotonic() - ticked >= POLL_S):
                 on_tick()
                 ticked = time.monotonic()
             if not ended:
                 time.sleep(WORKER_POLL_S)
+            stopping.stop_if_requested()
     finally:
         stop_workers(list(running))
 
@@ -103,19 +102,32 @@ def start_worker(work: str, args: tuple) -> subprocess.Popen:
     return proc
 
 
-def stop_workers(procs: Sequence[subprocess.Popen], grace_s: float = 5.0) -> None:
-    """End the workers still running (the study was interrupted) and reap them; each one's
-    cell resumes from its last checkpoint on a re-run."""
-    for proc in procs:
-        if proc.poll() is None:
-            proc.terminate()
-    deadline = time.monotonic() + grace_s
-    for proc in procs:
-        try:
-            proc.wait(timeout=max(deadline - time.monotonic(), 0.01))
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+def worker_end(code: int) -> str:
+    """Why a worker that left no result ended, from its exit code."""
+    if code in (130, 143):
+        return f"its worker was stopped by {'SIGINT' if code == 130 else 'SIGTERM'}; a re-run resumes it"
+    return f"the worker process died (exit code {code}: killed for memory, or a crash outside Python)"
+
+
+STOP_GRACE_S = 20.0  # a stopped cell's time to finish its iteration and write its checkpoint
+
+
+def stop_workers(procs: Sequence[subprocess.Popen], grace_s: float = STOP_GRACE_S) -> None:
+    """Stop the workers still running (the study was interrupted or sent SIGTERM) and reap
+    them.  Each gets SIGTERM and checkpoints its cell at its next safe point (killed only
+    past ``grace_s``); a re-run resumes it.  Signals that come meanwhile wait, so a second
+    SIGTERM cannot orphan a worker mid-checkpoint (a worker ends with its study)."""
+    with stopping.safe_points():
+        for proc in procs:
+            if proc.poll() is None:
+                proc.terminate()
+        deadline = time.monotonic() + grace_s
+        for proc in procs:
+            try:
+                proc.wait(timeout=max(deadline - time.monotonic(), 0.01))
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
 
 
 def record_failure(cell_dir: Path, error: str) -> dict[str, Any]:
@@ -137,12 +149,21 @@ def ray_cell(
     Returns the result, the cell's files when they were made in a copy, and the node."""
     ray = require_ray()
     node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
+    # ray.cancel raises KeyboardInterrupt through the SIGINT handler: with ours, a
+    # cancelled cell checkpoints at its next safe point and returns what it saved
+    stopping.install()
     marker = Path(study_dir) / TOKEN
     if marker.is_file() and marker.read_text() == token:
-        return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
+        try:
+            return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
+        except stopping.Stopped:
+            return STOPPED_RESULT, None, node
     with tempfile.TemporaryDirectory() as scratch:
         unpack_dir(before, scratch)
-        result = run_cell(scratch, config, episodes, eval_seed)
+        try:
+            result = run_cell(scratch, config, episodes, eval_seed)
+        except stopping.Stopped:
+            result = STOPPED_RESULT
         return result, pack_dir(scratch), node
 
 
@@ -204,6 +225,9 @@ def run_ray(
         else:
             with worker_niceness_zero():
                 ray.init(num_cpus=workers, include_dashboard=False, **options)
+        # ray.init puts a SIGTERM handler of its own in the driver that aborts the
+        # process (exit -6) with the cells unsaved; ours stops them first
+        stopping.install()
     try:
         task = ray.remote(max_retries=0)(ray_cell)
         refs: dict[Any, Cell] = {}
@@ -220,32 +244,66 @@ def run_ray(
 
         for cell in cells:
             submit(cell)
-        while refs:
-            done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
-            for ref in done:
-                cell = refs.pop(ref)
-                try:
-                    result, files, node = ray.get(ref)
-                except ray.exceptions.RayError as error:
-                    if isinstance(error, ray.exceptions.RayTaskError):
-                        raise  # a bug in the cell code itself: run_cell records everything else
-                    lost = f"its worker or node died ({type(error).__name__})"
-                    if attempts[cell.path] < RAY_ATTEMPTS:
-                        print(
-                            f"cell {cell.path}: {lost}; running it again (run {attempts[cell.path] + 1})",
-                            flush=True,
-                        )
-                        submit(cell)
-                        continue
-                    result, files, node = record_failure(study_dir / cell.path, lost), None, "?"
-                if files is not None:
-                    unpack_dir(files, study_dir / cell.path)
-                result = {**result, "node": node, "attempts": attempts[cell.path]}
-                write_text(study_dir / cell.path / RESULT, jsonfile.dumps(result))
-                yield cell, result
-            if on_tick is not None:
-                on_tick()
+        try:
+            yield from ray_results(ray, study_dir, refs, attempts, submit, on_tick)
+        except BaseException:
+            stop_ray_cells(ray, study_dir, refs)
+            raise
     finally:
         marker.unlink(missing_ok=True)
         if started_here:
             ray.shutdown()
+
+
+def ray_results(
+    ray: Any,
+    study_dir: Path,
+    refs: dict[Any, Cell],
+    attempts: dict[str, int],
+    submit: Callable[[Cell], None],
+    on_tick: Any,
+) -> Iterator[tuple[Cell, dict[str, Any]]]:
+    """``(cell, result)`` as the Ray tasks in ``refs`` finish, running lost ones again."""
+    while refs:
+        done, _ = ray.wait(list(refs), num_returns=1, timeout=POLL_S)
+        stopping.stop_if_requested()
+        for ref in done:
+            cell = refs.pop(ref)
+            try:
+                result, files, node = ray.get(ref)
+            except ray.exceptions.RayError as error:
+                if isinstance(error, ray.exceptions.RayTaskError):
+                    raise  # a bug in the cell code itself: run_cell records everything else
+                lost = f"its worker or node died ({type(error).__name__})"
+                if attempts[cell.path] < RAY_ATTEMPTS:
+                    print(
+                        f"cell {cell.path}: {lost}; running it again (run {attempts[cell.path] + 1})",
+                        flush=True,
+                    )
+                    submit(cell)
+                    continue
+                result, files, node = record_failure(study_dir / cell.path, lost), None, "?"
+            if files is not None:
+                unpack_dir(files, study_dir / cell.path)
+            result = {**result, "node": node, "attempts": attempts[cell.path]}
+            write_text(study_dir / cell.path / RESULT, jsonfile.dumps(result))
+            yield cell, result
+        if on_tick is not None:
+            on_tick()
+
+
+def stop_ray_cells(ray: Any, study_dir: Path, refs: dict[Any, Cell], grace_s: float = STOP_GRACE_S) -> None:
+    """Cancel the running cells, which then checkpoint (see ``ray_cell``), and bring back
+    the files of those that trained in a copy; no result is recorded, so a re-run resumes
+    them."""
+    with stopping.safe_points():
+        for ref in refs:
+            ray.cancel(ref)
+        done, _ = ray.wait(list(refs), num_returns=len(refs), timeout=grace_s)
+        for ref in done:
+            try:
+                _, files, _ = ray.get(ref)
+            except ray.exceptions.RayError:
+                continue  # cancelled before it started, or lost: nothing to bring back
+            if files is not None:
+                unpack_dir(files, study_dir / refs[ref].path)

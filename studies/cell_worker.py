@@ -14,10 +14,11 @@ from __future__ import annotations
 import importlib
 import json
 import os
-import signal
 import sys
 import threading
 import time
+
+from groundwork import stopping
 
 PARENT_POLL_S = 0.2
 
@@ -37,11 +38,17 @@ def exit_with_parent(parent: int) -> None:
 def main() -> int:
     job = json.loads(sys.stdin.read())
     exit_with_parent(job["parent"])
-    # Ctrl-C reaches the whole process group; the study reports it once, so a worker ends
-    # quietly and leaves its cell to resume from its last checkpoint
-    signal.signal(signal.SIGINT, lambda *_: os._exit(130))
+    # Ctrl-C reaches the whole process group, and a study that is stopped sends its
+    # workers SIGTERM: either way a training cell stops at its next safe point with a
+    # checkpoint written, and ends quietly (the study reports the stop once)
+    stopping.install()
     module, _, name = job["work"].partition(":")
-    getattr(importlib.import_module(module), name)(*job["args"])
+    try:
+        getattr(importlib.import_module(module), name)(*job["args"])
+    except stopping.Stopped as stop:
+        return stop.exit_code
+    except KeyboardInterrupt:
+        return 130
     return 0
 
 

@@ -6,14 +6,16 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import signal
+import shlex
 import sys
-import threading
+import traceback
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
-from groundwork.errors import InvalidInput
+from groundwork import stopping
+from groundwork.errors import Fault, InvalidInput
 from groundwork.files import writable_dir, writable_file
+from groundwork.locks import exclusive_folder
 from groundwork.settings import parse_pairs, read_yaml_mapping
 
 
@@ -337,9 +339,9 @@ def run_discover(args: argparse.Namespace) -> None:
             f"--symmetrise must be one of {', '.join(SYMMETRISE_RULES)}, got {config.symmetrise!r}"
         )
     env = make_env(config.env, **config.env_args)
-    writable_dir(args.out, "--out")
-    found = discover(config, show_progress=not args.quiet)
-    summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
+    with exclusive_folder(args.out):
+        found = discover(config, show_progress=not args.quiet)
+        summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
     print(
         f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
         f"{found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"
@@ -375,24 +377,24 @@ def run_partition(args: argparse.Namespace) -> None:
     methods = [m.strip() for m in args.methods.split(",")] if args.methods else None
     top = check_positive("--top", args.top)
     k_range = parse_k_range(args.k_range, affinity.shape[0])
-    writable_dir(args.out, "--out")
     if not affinity.any():
         print(
             "warning: the affinity is zero everywhere, so there is no structure to find: every "
             "proposer returns one block or singletons",
             file=sys.stderr,
         )
-    candidates = write_partitions(
-        affinity,
-        hops,
-        args.out,
-        kappa=args.kappa,
-        methods=methods,
-        k_range=k_range,
-        max_block_size=args.max_block_size,
-        seed=args.seed,
-        top=top,
-    )
+    with exclusive_folder(args.out):
+        candidates = write_partitions(
+            affinity,
+            hops,
+            args.out,
+            kappa=args.kappa,
+            methods=methods,
+            k_range=k_range,
+            max_block_size=args.max_block_size,
+            seed=args.seed,
+            top=top,
+        )
     best = candidates[0]
     print(
         f"{len(candidates)} candidates; best: {[list(b) for b in best.partition.blocks]} "
@@ -401,7 +403,7 @@ def run_partition(args: argparse.Namespace) -> None:
     )
 
 
-def run_study_command(args: argparse.Namespace) -> None:
+def run_study_command(args: argparse.Namespace) -> int:
     from studies.pipeline import run_study
     from studies.study_config import load_study
 
@@ -425,6 +427,14 @@ def run_study_command(args: argparse.Namespace) -> None:
         from studies.report import copy_report
 
         print(f"copied the report to {copy_report(Path(args.out), Path(args.copy_report))}")
+    if summary.failed:
+        print(
+            f"{summary.failed} of {summary.cells} cells failed (their errors are in the report); the same "
+            "command again re-runs them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
 
 
 def run_evaluate(args: argparse.Namespace) -> None:
@@ -541,12 +551,32 @@ INTERRUPT_HINTS = {
 }
 
 
+def stopped_line(command: str, stop: stopping.Stopped) -> str:
+    """One line for a command that a signal stopped: what was saved and how to go on."""
+    what = "interrupted" if stop.name == "SIGINT" else f"stopped by {stop.name}"
+    if command == "train" and stop.saved:
+        return f"{what}: wrote {stop.saved}; the same command with --resume continues from it"
+    return f"{what}: {INTERRUPT_HINTS.get(command, 'nothing more was written')}"
+
+
+def fault_lines(command: str, fault: Fault, argv: Sequence[str]) -> None:
+    """The user's own traceback where their code raised, then one line: what happened,
+    what is complete, and for a run, the command that continues it."""
+    if fault.cause_traceback and fault.__cause__ is not None:
+        traceback.print_exception(fault.__cause__, file=sys.stderr)
+    hint = ""
+    if command == "train":
+        again = [*argv, *([] if "--resume" in argv else ["--resume"])]
+        hint = f"; then continue with: {shlex.join(['locfac', *again])}"
+    print(f"error: {fault}{hint}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    # A process started in the background of a non-interactive shell inherits SIGINT
-    # ignored, and Python then installs no handler of its own: a Ctrl-C or `kill -INT`
-    # would be lost and a run would train on to its end (seen once in a full test run).
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    # Our own handlers for SIGINT and SIGTERM: a run stops at its next safe point with a
+    # checkpoint written.  Setting them also covers a process started in the background
+    # of a non-interactive shell, which inherits SIGINT ignored (a lost Ctrl-C).
+    stopping.install()
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     commands = {
         "envs": run_envs,
@@ -557,10 +587,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         "study": run_study_command,
     }
     try:
-        commands[args.command](args)
+        code = commands[args.command](args) or 0
         sys.stdout.flush()  # inside the try: a closed pipe shows up here, not at exit
     except InvalidInput as error:
         fail(str(error))
+    except Fault as error:
+        fault_lines(args.command, error, argv)
+        return 1
+    except stopping.Stopped as stop:
+        print(stopped_line(args.command, stop), file=sys.stderr)
+        return stop.exit_code
     except KeyboardInterrupt:
         print(
             f"interrupted: {INTERRUPT_HINTS.get(args.command, 'nothing more was written')}", file=sys.stderr
@@ -588,7 +624,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # trouble with a file the command reads or writes (a disk that filled up, a folder
         # made read-only while it ran): the path and the reason, not a traceback
         fail(f"{error.filename}: {error.strerror}")
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -22,8 +22,10 @@ from pathlib import Path
 
 import yaml
 
+from groundwork import stopping
 from groundwork.errors import InvalidInput
-from groundwork.files import writable_dir, write_text
+from groundwork.files import write_text
+from groundwork.locks import LOCK, exclusive_folder
 from groundwork.progress import progress_bar
 from groundwork.tables import Value, read_rows
 from locfacmac.envs import make_env
@@ -54,7 +56,6 @@ class StudySummary:
 
 def prepare_study_dir(study: StudyConfig, out: Path) -> None:
     """Create ``out`` with ``study.yaml``, or check an existing one holds the same study."""
-    writable_dir(out, "--out")
     saved = out / "study.yaml"
     text = yaml.safe_dump(study.to_dict(), sort_keys=False)
     if saved.is_file():
@@ -64,7 +65,7 @@ def prepare_study_dir(study: StudyConfig, out: Path) -> None:
                 f"{out} holds a different study (see {saved}); choose another --out to run this one"
             )
         return
-    if out.is_dir() and any(out.iterdir()):
+    if out.is_dir() and any(p.name != LOCK for p in out.iterdir()):
         raise InvalidInput(f"--out {out} is not empty and holds no study.yaml; choose another --out")
     write_text(saved, text)
 
@@ -155,10 +156,8 @@ def run_study(
     address: str | None = None,
     show_progress: bool = True,
 ) -> StudySummary:
-    """Run (or continue) ``study`` in ``out`` and write its results and report."""
-    from studies.report import write_report
-    from studies.results import collect_results, fmt, write_results
-
+    """Run (or continue) ``study`` in ``out`` and write its results and report; ``out``
+    is this process's alone meanwhile (each cell's folder is its training run's)."""
     if backend not in BACKENDS:
         raise InvalidInput(f"--backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     if workers is not None and workers <= 0:
@@ -166,6 +165,16 @@ def run_study(
     if backend == "ray":
         require_ray()  # before discovery runs, not after
     out = Path(out)
+    with exclusive_folder(out):
+        return study_in(study, out, backend, workers, address, show_progress)
+
+
+def study_in(
+    study: StudyConfig, out: Path, backend: str, workers: int | None, address: str | None, show_progress: bool
+) -> StudySummary:
+    from studies.report import write_report
+    from studies.results import collect_results, fmt, write_results
+
     prepare_study_dir(study, out)
     cells = plan_cells(study, out, show_progress)
     write_text(out / "cells.csv", cells_table(cells))
@@ -203,15 +212,19 @@ def run_study(
         stream = run_ray(
             out, pending, episodes=ev.episodes, eval_seed=ev.seed, workers=n, address=address, on_tick=tick
         )
-    try:
-        for cell, result in stream:
-            finished.add(cell.path)
-            if result["status"] != "done":
-                failed += 1
-                print(f"cell {cell.path} failed: {result['error']}", flush=True)
-            tick()
-    finally:
-        bar.close()
+    # A signal waits for the backend's next poll (raised inside Ray's C code it would be
+    # lost as a SystemError); the backend then stops its cells, which checkpoint.
+    with stopping.safe_points():
+        try:
+            for cell, result in stream:
+                finished.add(cell.path)
+                if result["status"] != "done":
+                    failed += 1
+                    print(f"cell {cell.path} failed: {result['error']}", flush=True)
+                tick()
+        finally:
+            stream.close()  # a stop raised out here ends the backend's cells now, not at collection
+            bar.close()
     results = collect_results(out, cells)
     table = write_results(out, cells, results)
     report = write_report(out, study, cells, results, table)

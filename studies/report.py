@@ -75,7 +75,8 @@ def draw_curves(out: Path, cells: list[Cell], variants: list[str], path: Path, t
     ax.set_ylabel("greedy test return", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.set_title(f"{title}\nmean over seeds, 95% bootstrap band", fontsize=9)
-    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    if ax.get_legend_handles_labels()[0]:  # every cell of these variants may have failed
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return save(fig, path, svg=True)
 
 
@@ -127,7 +128,8 @@ def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[P
     right.set_xlabel("training wall time per cell (s)", fontsize=8)
     for ax in (left, right):
         ax.tick_params(labelsize=7)
-    left.legend(fontsize=7, frameon=False)
+    if left.get_legend_handles_labels()[0]:
+        left.legend(fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=9)
     return save(fig, path)
 

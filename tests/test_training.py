@@ -248,8 +248,11 @@ def test_ctrl_c_ends_with_one_line_and_exit_130_and_the_run_resumes(tmp_path, st
         pytest.fail("SIGINT did not stop the run within 60 s")
     err = proc.stderr.read().strip()
     assert code == 130
-    assert err.startswith("interrupted: the same command with --resume") and len(err.splitlines()) == 1
     at = load_checkpoint(tmp_path / "run/checkpoint.pt")["progress"]["t_env"]
+    assert err == (  # stopped at the next safe point, with a checkpoint written there
+        f"interrupted: wrote a checkpoint at t_env {at:,} in {tmp_path / 'run/checkpoint.pt'}; the same "
+        "command with --resume continues from it"
+    )
     main(
         [
             "train",
