@@ -87,3 +87,9 @@ def test_observation_is_displacement_from_rest():
     assert obs[..., 0].abs().max() <= 0.05 + 1e-6
     assert torch.equal(obs.reshape(64, -1), state)
     assert env.physics_state[:, :, 0].mean(0).tolist() == pytest.approx([0, 2, 4, 6], abs=0.02)
+
+
+def test_without_springs_no_cart_affects_another_so_the_true_graph_has_no_edges():
+    graph = make_env("multi_cartpole", n_agents=4, spring_k=0.0).true_graph()
+    assert sorted(graph.nodes) == [0, 1, 2, 3] and graph.number_of_edges() == 0
+    assert sorted(make_env("multi_cartpole", n_agents=4).true_graph().edges) == [(0, 1), (1, 2), (2, 3)]

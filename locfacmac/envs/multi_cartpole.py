@@ -229,7 +229,8 @@ class MultiCartPole(VecEnv):
         return obs.reshape(self.num_envs, self.state_dim)
 
     def true_graph(self) -> nx.Graph:
-        return nx.path_graph(self.n_agents)
+        """The line of springs; without springs (``spring_k`` 0) no cart affects another."""
+        return nx.path_graph(self.n_agents) if self.config.spring_k > 0 else nx.empty_graph(self.n_agents)
 
     def render_frame(self, index: int = 0) -> np.ndarray:
         N, sp = self.n_agents, self.spacing
