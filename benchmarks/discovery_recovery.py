@@ -1,8 +1,10 @@
 """How well discovery recovers each env's true graph, over several seeds (the issue's goals).
 
-For every seed: precision, recall and f1 of the thresholded graph, ROC AUC of xi as an
-edge score, mean xi on true edges over mean xi elsewhere, and the wall time; then the
-median of each column.  Every run is ``locfac discover`` with the given settings.
+For every seed: the edges kept, precision, recall and f1 of the graph, ROC AUC of xi as
+an edge score, the share of true edges that cleared their noise floor (where the mode
+measures one), mean xi on true edges over mean xi elsewhere, and the wall time; then the
+median of each column, and how many seeds found the same edge set (NaN where there is no
+true graph, or it has no edges).  Every run is ``locfac discover`` with the given settings.
 
     python -m benchmarks.discovery_recovery --env bcn [--mode rollout] [--seeds 0 1 2 3 4]
         [--env-args JSON] [--set KEY=VALUE ...]
@@ -14,6 +16,7 @@ import argparse
 import json
 import platform
 import statistics
+from collections import Counter
 
 import numpy as np
 
@@ -23,7 +26,7 @@ from depgraph.report import discovered_graph
 from groundwork.settings import parse_pairs
 from locfacmac.envs import make_env
 
-COLUMNS = ("precision", "recall", "f1", "roc_auc", "within_across", "wall_s")
+COLUMNS = ("edges", "precision", "recall", "f1", "roc_auc", "true_significant", "within_across", "wall_s")
 
 
 def within_across(xi: np.ndarray, edges: list[tuple[int, int]]) -> float:
@@ -36,16 +39,25 @@ def within_across(xi: np.ndarray, edges: list[tuple[int, int]]) -> float:
     return float("inf") if outside == 0 else float(inside / outside)
 
 
-def one_seed(overrides: dict, seed: int) -> dict[str, float]:
+def one_seed(overrides: dict, seed: int) -> tuple[dict[str, float], frozenset]:
+    """The seed's figures, and its edge set (for how stable the edges are across seeds)."""
     config = discover_config({**overrides, "seed": seed})
     found = discover(config, show_progress=False)
     truth = make_env(config.env, **config.env_args).true_graph()
-    xi, graph, _ = discovered_graph(found.xi, config)
-    return {
-        **recovery(xi, graph, truth),
-        "within_across": within_across(xi, list(truth.edges())),
-        "wall_s": found.wall_s,
-    }
+    xi, graph, _ = discovered_graph(found.xi, config, found.evidence)
+    nan = float("nan")
+    row = {"edges": graph.number_of_edges(), "wall_s": found.wall_s, "true_significant": nan}
+    row |= dict.fromkeys(("precision", "recall", "f1", "roc_auc", "within_across"), nan)
+    if truth is not None:
+        row |= recovery(xi, graph, truth)
+        if truth.number_of_edges():
+            row["within_across"] = within_across(xi, list(truth.edges()))
+    if truth is not None and truth.number_of_edges() and found.evidence is not None:
+        significant = found.evidence.significant(config.alpha)
+        row["true_significant"] = float(
+            np.mean([significant[a, b] or significant[b, a] for a, b in truth.edges])
+        )
+    return row, frozenset(tuple(sorted(e)) for e in graph.edges)
 
 
 def main() -> None:
@@ -73,12 +85,15 @@ def main() -> None:
         f"{platform.processor() or platform.machine()}"
     )
     print(f"{'seed':>4}" + "".join(f"{c:>15}" for c in COLUMNS))
-    rows = []
+    rows, edge_sets = [], []
     for seed in args.seeds:
-        row = one_seed(overrides, seed)
+        row, edges = one_seed(overrides, seed)
         rows.append(row)
+        edge_sets.append(edges)
         print(f"{seed:>4}" + "".join(f"{row[c]:>15.3f}" for c in COLUMNS), flush=True)
     print(f"{'med':>4}" + "".join(f"{statistics.median(r[c] for r in rows):>15.3f}" for c in COLUMNS))
+    common = Counter(edge_sets).most_common(1)[0]
+    print(f"the same edge set on {common[1]} of {len(edge_sets)} seeds: {sorted(common[0])}")
 
 
 if __name__ == "__main__":

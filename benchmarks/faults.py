@@ -13,7 +13,7 @@ failing env (its report written, exit 1, a last line counting the failed cells, 
 matplotlib warnings).  The env is ``tests/fixtures/faulty_ring.py``, the README's ring
 with a fault switch.
 
-    python -m benchmarks.faults [--tries 5]
+    python -m benchmarks.faults [--tries 5] [--only NaN]
 """
 
 from __future__ import annotations
@@ -207,12 +207,15 @@ FAULTS: dict[str, Callable[[Path, Path], tuple[bool, str]]] = {
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tries", type=int, default=5)
+    parser.add_argument("--only", help="the faults whose name holds this text (default: all)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as scratch:
         whole = Path(scratch) / "whole"
         code, err = finish(locfac(*train_args(whole), stderr=subprocess.PIPE))
         assert code == 0, err
         for name, fault in FAULTS.items():
+            if args.only and args.only not in name:
+                continue
             outcomes = []
             for k in range(args.tries):
                 work = Path(scratch) / f"{fault.__name__}{k}"

@@ -23,11 +23,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from benchmarks.worktree import ROOT, worktree
 from groundwork.settings import parse_pairs
 from groundwork.tables import read_rows
 from locfacmac.envs.reference import reference_return
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def train_argv(args: argparse.Namespace, seed: int, out: Path) -> list[str]:
@@ -91,14 +90,8 @@ def main() -> None:
     reference = reference_return(args.env, env_args).mean
     seeds = [int(s) for s in args.seeds.split(",")]
     work = Path(tempfile.mkdtemp(prefix="locfac-ttr-"))
-    baseline = work / "baseline"
-    subprocess.run(
-        ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(baseline), args.baseline_rev],
-        check=True,
-        capture_output=True,
-    )
     found: dict[str, list[tuple[float, float, float, float]]] = {"baseline": [], "today": []}
-    try:
+    with worktree(args.baseline_rev, work / "baseline") as baseline:
         for seed in seeds:
             procs = {}
             for side, tree in (("baseline", baseline), ("today", ROOT)):
@@ -123,10 +116,6 @@ def main() -> None:
                     f"in {last['wall_s']:,.0f} s",
                     flush=True,
                 )
-    finally:
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)], capture_output=True
-        )
 
     def median(side: str, k: int) -> float:
         values = [r[k] for r in found[side] if r[k] == r[k]]  # NaN: never reached

@@ -30,6 +30,7 @@ from torch import Tensor
 
 from depgraph.pair_critics import ContinuousPairCritics, PairCritics, ordered_pairs, pair_td_loss
 from depgraph.rollouts import action_choices, rollout_steps, rollout_xi
+from depgraph.significance import ALPHA, Evidence
 from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
 from groundwork.errors import InvalidInput
 from groundwork.progress import progress_bar
@@ -98,8 +99,11 @@ class DiscoverConfig:
     # rollout mode (``steps``, the learners and the critics do not apply): sampled states,
     # worlds per value of an agent's first action, and steps rolled forward from each state
     rollout_states: int = 256
-    rollout_repeats: int = 2
+    rollout_repeats: int = 2  # at least 2: the noise floor compares two halves of them
     rollout_horizon: int = 20
+    # the family-wise error rate at which an edge must clear its noise floor to be kept,
+    # where the mode measures one (rollout); 1 keeps whatever the threshold keeps
+    alpha: float = ALPHA
     # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
     # bounds), in rollout mode and for the pair critics' xi and uniform targets alike.
     # Default 5 in rollout mode, 2 for the critics (ACTION_SAMPLES, measured)
@@ -123,6 +127,13 @@ class DiscoverConfig:
             "action_samples",
         ):
             positive_int("discover", key, getattr(self, key))
+        if self.rollout_repeats < 2:
+            raise InvalidInput(
+                f"discover: rollout_repeats must be at least 2 (the noise floor compares two halves of the "
+                f"worlds), got {self.rollout_repeats}"
+            )
+        if not is_real(self.alpha) or not 0 < self.alpha <= 1:
+            raise InvalidInput(f"discover: alpha must be a number in (0, 1], got {self.alpha!r}")
         positive_float("discover", "lr", self.lr)
         positive_float("discover", "pair_lr", self.pair_lr)
         if not is_real(self.pair_target_rate) or not 0 < self.pair_target_rate <= 1:
@@ -353,6 +364,8 @@ class Discovery:
     wall_s: float
     env_steps: int
     raw: np.ndarray  # xi before normalisation
+    # each pair's noise floor and significance, where the mode measures them (rollout)
+    evidence: Evidence | None = None
 
 
 def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
@@ -401,7 +414,7 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 taken[0] += k
                 bar.update(k)
 
-            xi = rollout_xi(
+            xi, evidence = rollout_xi(
                 config.env,
                 config.env_args,
                 seed=config.seed,
@@ -413,7 +426,9 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
                 advance=advance,
                 samples=config.action_samples,
             )
-        return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi)
+        return Discovery(
+            normalised(xi, config.normalise), time.perf_counter() - start, taken[0], xi, evidence
+        )
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
     budget = config.steps * len(runs)
     with progress_bar(budget, f"discover {config.env} ({config.mode})", show_progress, unit="step") as bar:

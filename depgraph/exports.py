@@ -19,6 +19,7 @@ import torch
 
 from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
+from groundwork.tables import csv_text
 from partitioning import PartitionError
 from partitioning.graph_io import graph_from_adjacency, read_graph
 
@@ -45,8 +46,11 @@ def write_npy(path: Path, array: np.ndarray) -> Path:
     return path
 
 
-def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str, Path]:
-    """Every export of ``xi`` and ``graph`` into ``out``; returns name -> path."""
+def write_exports(
+    out: str | Path, xi: np.ndarray, graph: nx.Graph, edge_columns: dict[tuple[int, int], dict] | None = None
+) -> dict[str, Path]:
+    """Every export of ``xi`` and ``graph`` into ``out``; returns name -> path.
+    ``edge_columns`` adds columns to ``edges.csv`` (an edge's noise floor and test)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     n = xi.shape[0]
@@ -60,8 +64,12 @@ def write_exports(out: str | Path, xi: np.ndarray, graph: nx.Graph) -> dict[str,
     paths["graph.graphml"] = out / "graph.graphml"
     data = nx.node_link_data(graph, edges="edges")
     paths["graph.json"] = write_text(out / "graph.json", jsonfile.dumps(data))
-    rows = ["source,target,weight"] + [f"{u},{v},{w!r}" for u, v, w in sorted(graph.edges(data="weight"))]
-    paths["edges.csv"] = write_text(out / "edges.csv", "\n".join(rows) + "\n")
+    rows = [
+        {"source": u, "target": v, "weight": repr(float(w)), **(edge_columns or {}).get((u, v), {})}  # exact
+        for u, v, w in sorted((min(a, b), max(a, b), w) for a, b, w in graph.edges(data="weight"))
+    ]
+    extra = list(dict.fromkeys(k for row in rows for k in row if k not in ("source", "target", "weight")))
+    paths["edges.csv"] = write_text(out / "edges.csv", csv_text(rows, ("source", "target", "weight", *extra)))
     with atomic_path(out / "edge_index.pt") as tmp:
         torch.save(edge_index(graph), tmp)
     paths["edge_index.pt"] = out / "edge_index.pt"

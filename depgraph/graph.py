@@ -160,6 +160,12 @@ def threshold_graph(sym: np.ndarray, threshold: Threshold) -> tuple[nx.Graph, fl
     return graph, used
 
 
+def significant_pairs(significant: np.ndarray, rule: str = "max") -> np.ndarray:
+    """The undirected pairs a directed significance ``[N, N]`` supports under ``rule``:
+    either direction for ``max`` and ``mean``, both for ``min``."""
+    return significant & significant.T if rule == "min" else significant | significant.T
+
+
 def recovery(sym: np.ndarray, found: nx.Graph, truth: nx.Graph) -> dict[str, float]:
     """Precision, recall and F1 of ``found``'s edges, and the ROC AUC of ``sym`` as an edge
     score, all against ``truth`` (NaN where undefined, e.g. AUC when truth has no edges)."""

@@ -13,16 +13,25 @@ from matplotlib.patches import Rectangle
 
 from depgraph.discovery import DiscoverConfig, Discovery
 from depgraph.exports import write_exports, write_npy
-from depgraph.graph import Threshold, recovery, symmetrise, threshold_graph
+from depgraph.graph import Threshold, recovery, significant_pairs, symmetrise, threshold_graph
+from depgraph.significance import Evidence
 from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
+from groundwork.tables import csv_text
 from locfacmac.envs.drawing import new_figure
 from locfacmac.envs.tour import draw_graph
 
 
-def draw_heatmap(xi: np.ndarray, truth: nx.Graph | None, path: str | Path, title: str) -> Path:
+def draw_heatmap(
+    xi: np.ndarray,
+    truth: nx.Graph | None,
+    path: str | Path,
+    title: str,
+    significant: np.ndarray | None = None,
+) -> Path:
     """xi as a heatmap, values annotated, a colour bar, the true graph's edges outlined
-    (where there is one)."""
+    (where there is one), and a star on each pair that cleared its noise floor (where the
+    mode measures one)."""
     n = xi.shape[0]
     size = 2.5 + 0.45 * n
     fig = new_figure(size + 1.0, size, dpi=100)
@@ -38,7 +47,7 @@ def draw_heatmap(xi: np.ndarray, truth: nx.Graph | None, path: str | Path, title
                     ax.text(
                         j,
                         i,
-                        f"{xi[i, j]:.2g}",
+                        f"{xi[i, j]:.2g}" + ("*" if significant is not None and significant[i, j] else ""),
                         ha="center",
                         va="center",
                         fontsize=6,
@@ -52,7 +61,12 @@ def draw_heatmap(xi: np.ndarray, truth: nx.Graph | None, path: str | Path, title
     ax.set_xlabel("j (whose action)", fontsize=8)
     ax.set_ylabel("i (whose value)", fontsize=8)
     ax.tick_params(labelsize=7)
+    if significant is not None and n > 16:
+        rows, cols = np.nonzero(significant)
+        ax.scatter(cols, rows, marker="*", s=12, color="white", linewidths=0)
     legend = "red outline: edges of the true graph" if truth is not None else "no true graph is known"
+    if significant is not None:
+        legend += f"; *: above its noise floor ({int(significant.sum())} of {n * (n - 1)} pairs)"
     ax.set_title(f"{title}\n{legend}", fontsize=9)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
@@ -73,11 +87,79 @@ def recovery_line(summary: dict[str, Any]) -> str:
     )
 
 
-def discovered_graph(xi: np.ndarray, config: DiscoverConfig) -> tuple[np.ndarray, nx.Graph, float]:
-    """``xi`` symmetrised and thresholded as ``config`` says: ``(sym, graph, threshold used)``."""
+def discovered_graph(
+    xi: np.ndarray, config: DiscoverConfig, evidence: Evidence | None = None
+) -> tuple[np.ndarray, nx.Graph, float]:
+    """``xi`` symmetrised and thresholded as ``config`` says: ``(sym, graph, threshold used)``.
+    With ``evidence``, an edge the threshold keeps stays only if it cleared its noise
+    floor (either direction for ``max`` and ``mean``, both for ``min``), so a task with no
+    dependency above noise gets an empty graph whatever Otsu's cut says."""
     sym = symmetrise(xi, config.symmetrise)
     graph, used = threshold_graph(sym, Threshold.parse(config.threshold))
+    if evidence is not None:
+        keep = significant_pairs(evidence.significant(config.alpha), config.symmetrise)
+        graph.remove_edges_from([(u, v) for u, v in list(graph.edges) if not keep[u, v]])
     return sym, graph, used
+
+
+NOTHING_FOUND = (
+    "no dependency cleared the noise floor (Holm-corrected, family-wise rate {alpha}): within what "
+    "{states} sampled states can tell, no agent's action moves another's return"
+)
+
+
+def edge_evidence(graph: nx.Graph, xi: np.ndarray, evidence: Evidence) -> dict[tuple[int, int], dict]:
+    """Per undirected edge ``(u < v)``: the test of its stronger direction."""
+    found = {}
+    for a, b in graph.edges:
+        u, v = min(a, b), max(a, b)
+        i, j = (u, v) if xi[u, v] >= xi[v, u] else (v, u)
+        found[(u, v)] = {
+            "floor": float(evidence.floor[i, j]),
+            "moved": float(evidence.moved[i, j]),
+            "p_holm": float(evidence.p_adjusted[i, j]),
+        }
+    return found
+
+
+PAIR_COLUMNS = (
+    "i",
+    "j",
+    "xi",
+    "xi_relative",
+    "floor",
+    "se",
+    "moved",
+    "unmoved",
+    "p",
+    "p_holm",
+    "significant",
+)
+
+
+def evidence_rows(xi: np.ndarray, evidence: Evidence, alpha: float) -> list[dict[str, Any]]:
+    """One row per ordered pair: xi beside its floor, its scale-free value and its test."""
+    relative = evidence.relative(xi)
+    significant = evidence.significant(alpha)
+    n = xi.shape[0]
+    return [
+        {
+            "i": i,
+            "j": j,
+            "xi": float(xi[i, j]),
+            "xi_relative": float(relative[i, j]),
+            "floor": float(evidence.floor[i, j]),
+            "se": float(evidence.se[i, j]),
+            "moved": float(evidence.moved[i, j]),
+            "unmoved": float(evidence.unmoved[i, j]),
+            "p": float(evidence.p[i, j]),
+            "p_holm": float(evidence.p_adjusted[i, j]),
+            "significant": bool(significant[i, j]),
+        }
+        for i in range(n)
+        for j in range(n)
+        if i != j
+    ]
 
 
 def write_discovery(
@@ -87,8 +169,14 @@ def write_discovery(
     content.  Without a ``truth`` (an env nobody knows the graph of) ``recovery`` is null and
     ``recovery_note`` says why."""
     out = Path(out)
-    sym, graph, used = discovered_graph(found.xi, config)
-    write_exports(out, found.xi, graph)
+    sym, graph, used = discovered_graph(found.xi, config, found.evidence)
+    evidence = found.evidence
+    write_exports(out, found.xi, graph, edge_evidence(graph, found.raw, evidence) if evidence else None)
+    significant = evidence.significant(config.alpha) if evidence is not None else None
+    if evidence is not None:
+        write_text(
+            out / "pairs.csv", csv_text(evidence_rows(found.raw, evidence, config.alpha), PAIR_COLUMNS)
+        )
     scaled = ""
     if config.normalise != "none":
         write_npy(out / "xi_raw.npy", found.raw)
@@ -98,6 +186,7 @@ def write_discovery(
         truth,
         out / "xi_heatmap.png",
         f"{config.env}: xi ({config.mode}, {found.env_steps} steps{scaled})",
+        significant,
     )
     draw_graph(
         graph, out / "graph.png", f"{config.env}: discovered graph ({graph.number_of_edges()} edges)", groups
@@ -111,7 +200,24 @@ def write_discovery(
         "wall_s": found.wall_s,
         "env_steps": found.env_steps,
         "recovery": recovery(sym, graph, truth) if truth is not None else None,
+        "significance": None,
     }
+    if evidence is not None:
+        summary["significance"] = {
+            "test": "one-sided sign test over all worlds: a_j's change of i's return against a repeated "
+            "copy's (the env's own noise); Holm over all pairs",
+            "alpha": config.alpha,
+            "states": evidence.states,
+            "significant_pairs": int(significant.sum()),
+            "pairs": evidence_rows(found.raw, evidence, config.alpha),
+        }
+        if not graph.number_of_edges():
+            summary["note"] = NOTHING_FOUND.format(alpha=config.alpha, states=evidence.states)
+    else:
+        summary["significance_note"] = (
+            f"{config.mode} mode measures no noise floor yet: the edges are Otsu's cut alone, "
+            "with no significance (--mode rollout measures one)"
+        )
     if truth is None:
         summary["recovery_note"] = NO_TRUTH.format(env=config.env)
     write_text(out / "discovery.json", jsonfile.dumps(summary))

@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from depgraph.significance import Evidence, PairSums, evidence_from
 from locfacmac.envs import make_env
 from locfacmac.envs.base import VecEnv
 
@@ -59,9 +60,10 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
 
 
 def rollout_steps(n_agents: int, n_actions: int, states: int, repeats: int, horizon: int) -> int:
-    """The env-step budget: every state, intervened agent, world, a_j value and step
-    (``n_actions``: the values each first action takes, :func:`action_choices`)."""
-    return states * n_agents * repeats * n_actions * n_actions * horizon
+    """The env-step budget: every state, intervened agent, world, a_j value (and the one
+    repeated for the noise floor, :func:`intervened_returns`) and step (``n_actions``: the
+    values each first action takes, :func:`action_choices`)."""
+    return states * n_agents * repeats * n_actions * (n_actions + 1) * horizon
 
 
 def action_choices(env: VecEnv, samples: int) -> int:
@@ -95,20 +97,21 @@ def rollout_xi(
     advance: Callable[[int], None] | None = None,
     device: str = "cpu",
     samples: int = 5,
-) -> np.ndarray:
+) -> tuple[np.ndarray, Evidence]:
     """``xi [N, N]`` (zero diagonal) from ``states`` states, ``repeats * A`` worlds per
     state and intervened agent, ``horizon`` steps discounted by ``gamma``; A is the number
     of actions, or ``samples`` sampled values per state and agent where they are continuous.
+    Beside it, each pair's noise floor and significance (``depgraph.significance``).
     ``advance(k)`` is told of every ``k`` env steps taken (a progress bar)."""
     generator = torch.Generator().manual_seed(seed)
     source = make_env(env_name, num_envs=states, seed=seed, device=device, **env_args)
     start = sample_states(source, generator)
     N, A = source.n_agents, action_choices(source, samples)
     worlds = repeats * A
-    per_state = worlds * A
+    per_state = worlds * (A + 1)
     chunk = max(1, MAX_COPIES // per_state)
     envs: dict[int, VecEnv] = {}
-    total = torch.zeros(N, N, dtype=torch.float64, device="cpu")
+    sums = PairSums(N)
     for j in range(N):
         for lo in range(0, states, chunk):
             rows = torch.arange(lo, min(lo + chunk, states), device=source.device)
@@ -125,12 +128,19 @@ def rollout_xi(
             env = envs[S]
             env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
             first, returns = intervened_returns(
-                env, j, S, worlds, horizon, gamma, generator, advance, samples
+                env, j, S, worlds, horizon, gamma, generator, advance, samples, repeat=True
             )
-            total[:, j] += influence_of(first, returns, A, repeats).sum(0).double().cpu()
-    xi = (total / states).numpy()
+            main = returns[:, :, :A]
+            sums.add(j, influence_of(first, main, A, repeats).double().cpu().numpy())
+            other = torch.randint(1, A, (S, worlds), generator=generator, device=generator.device).to(
+                env.device
+            )
+            changed = main.gather(2, other[..., None, None].expand(-1, -1, 1, N)).squeeze(2)  # [S, W, N]
+            sums.add_tests(j, returns[:, :, 0], changed, returns[:, :, A], A, repeats)
+            sums.add_returns(main.reshape(-1, N).double().cpu().numpy())
+    xi = sums.x / states
     np.fill_diagonal(xi, 0.0)
-    return xi
+    return xi, evidence_from(sums, states)
 
 
 def intervened_returns(
@@ -143,13 +153,18 @@ def intervened_returns(
     generator: torch.Generator,
     advance: Callable[[int], None] | None,
     samples: int = 5,
+    repeat: bool = False,
 ) -> tuple[Tensor, Tensor]:
     """Roll ``env`` (``S`` states x ``worlds`` x each a_j, in that order) ``horizon`` steps.
 
     Returns the first actions ``[S, W, N]`` (each agent takes every value ``W / A``
     times over the worlds of a state) and the discounted local returns ``[S, W, A, N]``.
+    With ``repeat`` each world has one more copy, last, whose a_j is the first copy's
+    again (returns ``[S, W, A + 1, N]``): it differs from that copy in nothing any agent
+    chose, so whatever separates their returns is the env's own noise (the noise floor).
     """
     N, A = env.n_agents, action_choices(env, samples)
+    C = A + 1 if repeat else A  # copies per world
     dev = env.device
     # continuous: the values each agent's first action chooses among
     candidates = env.uniform_actions((S, N, A), generator) if env.continuous else None
@@ -159,26 +174,27 @@ def intervened_returns(
         .transpose(1, 2)
         .to(dev)
     )
-    returns = torch.zeros(S, worlds, A, N, device=dev)
+    values_of_j = torch.arange(C, device=dev).remainder_(A)  # the repeated copy takes value 0 again
+    returns = torch.zeros(S, worlds, C, N, device=dev)
     for t in range(horizon):
         if t == 0:
-            choice = first[:, :, None, :].repeat(1, 1, A, 1)
-            choice[..., j] = torch.arange(A, device=dev)
+            choice = first[:, :, None, :].repeat(1, 1, C, 1)
+            choice[..., j] = values_of_j
             actions = first_step_actions(env, choice, candidates)
         elif env.continuous:  # the same draw for every a_j: the copies of one world differ only in a_j
             actions = env.uniform_actions((S, worlds, 1, N), generator).expand(
-                S, worlds, A, N, env.action_dim
+                S, worlds, C, N, env.action_dim
             )
         else:
             actions = (
                 torch.randint(0, A, (S, worlds, 1, N), generator=generator, device=generator.device)
                 .to(dev)
-                .expand(S, worlds, A, N)
+                .expand(S, worlds, C, N)
             )
         _, _, rewards, terminated, truncated, _ = env.step(
             actions.reshape(-1, N, *actions.shape[4:]).contiguous()
         )
-        returns += gamma**t * rewards.view(S, worlds, A, N)
+        returns += gamma**t * rewards.view(S, worlds, C, N)
         if advance is not None:
             advance(env.num_envs)
         if bool((terminated | truncated).all()):

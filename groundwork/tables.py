@@ -4,7 +4,9 @@ value and one reader, so a number read back is the number written (to 9 signific
 from __future__ import annotations
 
 import csv
+import io
 import math
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,3 +40,13 @@ def read_rows(path: str | Path) -> list[dict[str, Value]]:
         return []
     with path.open(newline="") as handle:
         return [{k: parse_value(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+
+
+def csv_text(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
+    """``rows`` as CSV text under ``columns``, each value written by :func:`format_value`."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, list(columns), lineterminator="\n", extrasaction="ignore")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: format_value(row.get(k)) for k in columns})
+    return buffer.getvalue()

@@ -325,9 +325,27 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
     elif partition == "auto":
         env = make_env(given["env"], num_envs=1, **env_args)
         partition = "groups" if env.reward_groups is not None else "singletons"
+    if kappa_falls_back(given, spec.kappa, env_args):
+        config["kappa"] = 0
     config["partition"] = PartitionSpec.parse(partition)
     config["graph"] = GraphSpec.parse(given.get("graph"))
     return config_from_overrides(TrainConfig, config, "train")
+
+
+def kappa_falls_back(given: Mapping[str, Any], fixed: int | None, env_args: Mapping[str, Any]) -> bool:
+    """Whether kappa, left to its default of 1, becomes 0: the env knows no dependency graph
+    and none was named, so there are no hops to count and a first ``locfac train --env ENV``
+    still runs (the command line says so in one line, :data:`KAPPA_FALLBACK`)."""
+    if "kappa" in given or "graph" in given or fixed is not None:
+        return False
+    return make_env(given["env"], num_envs=1, **env_args).true_graph() is None
+
+
+KAPPA_FALLBACK = (
+    "note: {env} has no known dependency graph, so kappa is 0 (each block's mixer reads its own "
+    "agents); for kappa 1, discover one (locfac discover --env {env} --out DIR) and add --graph "
+    "DIR/graph.json --kappa 1"
+)
 
 
 def train_config_from_dict(data: Mapping[str, Any], owner: str) -> TrainConfig:

@@ -101,6 +101,8 @@ class Spectral(_Proposer):
         ks = [k for k in (self.k_range or range(2, min(n, 12) + 1)) if 2 <= k < n]
         if not ks:  # too few agents to split
             return [Partition.single(n)]
+        if not a.any():  # no structure to cut: any k blocks would be arbitrary, so the trivial ones
+            return [Partition.single(n), Partition.singletons(n)]
         found = []
         # a tiny ridge keeps the affinity connected, so scikit-learn's embedding is defined
         ridged = a + 1e-9 * (1 - np.eye(n))

@@ -299,10 +299,14 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_train(args: argparse.Namespace) -> None:
-    from locfacmac.train_config import resolve_train_config
+    from locfacmac.algorithms import algorithm
+    from locfacmac.train_config import KAPPA_FALLBACK, kappa_falls_back, resolve_train_config
     from locfacmac.training import train
 
-    config = resolve_train_config(train_overrides(args))
+    overrides = train_overrides(args)
+    config = resolve_train_config(overrides)
+    if config.kappa == 0 and kappa_falls_back(overrides, algorithm(config.alg).kappa, config.env_args):
+        print(KAPPA_FALLBACK.format(env=config.env), file=sys.stderr)
     result = train(config, args.out, resume=args.resume, show_progress=not args.quiet)
     print(
         f"{config.alg} on {config.env}: {result.t_env} env steps, {result.updates} updates in "
@@ -342,9 +346,10 @@ def run_discover(args: argparse.Namespace) -> None:
     with exclusive_folder(args.out):
         found = discover(config, show_progress=not args.quiet)
         summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
+    said = f": {summary['note']}" if summary.get("note") else ""
     print(
-        f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g} in "
-        f"{found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"
+        f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g}{said} "
+        f"in {found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"
     )
 
 

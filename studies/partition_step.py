@@ -34,7 +34,10 @@ def partition_inputs(
     # kappa hops run on the dependency graph, not on the dense xi
     found = Path(from_dir) / "graph.graphml" if from_dir else None
     if found is not None and found.is_file():
-        return affinity, load_graph(found, matrix.shape[0])
+        hops = load_graph(found, matrix.shape[0])
+        if not hops.number_of_edges():  # discovery found no dependency: xi holds noise, no structure
+            affinity = np.zeros_like(affinity)
+        return affinity, hops
     return affinity, threshold_graph(affinity, Threshold.parse("otsu"))[0]
 
 

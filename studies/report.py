@@ -213,6 +213,11 @@ def env_section(
             if r is not None
             else f"Recovery: {found['recovery_note']}."
         )
+        if found.get("note"):  # nothing above the noise floor: the partitions are the trivial ones
+            against += (
+                f" {found['note'][0].upper()}{found['note'][1:]}; so the partitions proposed are the "
+                "singletons and the single block."
+            )
         lines += [
             "### Dependency structure",
             "",

@@ -24,8 +24,6 @@ best, as the improvement in percent and the probability of improvement.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 import math
 from pathlib import Path
@@ -35,7 +33,7 @@ import numpy as np
 
 from groundwork import jsonfile
 from groundwork.files import write_text
-from groundwork.tables import format_value, read_rows
+from groundwork.tables import csv_text, read_rows
 from studies.cell_run import read_result
 from studies.cells import Cell
 from studies.stats import (
@@ -305,15 +303,6 @@ def fmt(value: float, digits: int = 3) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "–"
     return f"{value:.{digits}g}"
-
-
-def csv_text(rows: list[dict[str, Any]], columns: tuple[str, ...]) -> str:
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, columns, lineterminator="\n", extrasaction="ignore")
-    writer.writeheader()
-    for row in rows:
-        writer.writerow({k: format_value(row.get(k)) for k in columns})
-    return buffer.getvalue()
 
 
 def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[str, Any]:

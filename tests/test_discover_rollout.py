@@ -32,8 +32,9 @@ def test_four_carts_give_the_line_and_the_budget_is_what_was_stepped():
     found = discover(config, show_progress=False)
     edges = {(i, j) for i in range(4) for j in range(4) if found.xi[i, j] > 0}
     assert edges == {(0, 1), (1, 0), (1, 2), (2, 1), (2, 3), (3, 2)}, found.xi
-    # multi_cartpole has 2 actions: 256 states x 4 agents x 4 worlds x 2 values of a_j x 10 steps at most
-    assert 0 < found.env_steps <= rollout_steps(4, 2, 256, 2, 10) == 81_920
+    # multi_cartpole has 2 actions: 256 states x 4 agents x 4 worlds x (2 values of a_j and the
+    # repeated one, for the noise floor) x 10 steps at most
+    assert 0 < found.env_steps <= rollout_steps(4, 2, 256, 2, 10) == 122_880
 
 
 def test_the_same_seed_gives_the_same_xi_and_another_seed_another():

@@ -13,10 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from groundwork.errors import InvalidInput
 from locfacmac.envs import env_spec, make_env
-from locfacmac.envs.external import draw_seeds, external_spec
+from locfacmac.envs.adapting import draw_seeds
+from locfacmac.envs.external import external_spec
 from locfacmac.learners import learner_kind
 from locfacmac.train_config import resolve_train_config
 from studies.cli import main
@@ -149,15 +151,24 @@ def test_continuous_vmas_actions_are_shares_of_each_range_and_train(tmp_path):
     assert said.startswith("greedy return over 2 episodes"), said
 
 
-def test_vmas_copies_are_saved_and_restored_exactly():
+@pytest.mark.parametrize(
+    ("scenario", "settings"),
+    [
+        ("vmas/navigation", {"n_agents": 3}),
+        ("vmas/multi_give_way", {}),
+    ],  # the second steers by PID controllers
+)
+def test_vmas_copies_are_saved_and_restored_exactly(scenario, settings):
     pytest.importorskip("vmas")
-    env = make_env("vmas/navigation", num_envs=6, seed=0, n_agents=3, autoreset_mode="disabled")
+    env = make_env(scenario, num_envs=6, seed=0, autoreset_mode="disabled", **settings)
     for _ in range(5):
         env.step(env.random_actions())
     snap = env.snapshot()
-    actions = torch.randint(0, env.n_actions, (8, 6, 3), generator=seeded(3))
+    actions = torch.randint(0, env.n_actions, (8, 6, env.n_agents), generator=seeded(3))
     first = [env.step(a)[:3] for a in actions]
-    other = make_env("vmas/navigation", num_envs=3, seed=9, n_agents=3, autoreset_mode="disabled")
+    other = make_env(scenario, num_envs=3, seed=9, autoreset_mode="disabled", **settings)
+    for _ in range(3):  # its controllers hold errors of their own, which a restore must replace
+        other.step(other.random_actions())
     other.restore({k: v[[4, 1, 4]] for k, v in snap.items()})  # any rows, as rollouts take them
     again = [other.step(a[[4, 1, 4]])[:3] for a in actions]
     for mine, theirs in zip(first, again):
@@ -305,3 +316,20 @@ def test_external_envs_reach_every_backends_workers_by_name(tmp_path, backend):
     assert sorted(r["alg"] for r in rows) == ["iql", "vdn"] and {r["env"] for r in rows} == {"my_env-Row"}, (
         said
     )
+
+
+def test_a_first_train_command_on_an_env_without_a_graph_runs_at_kappa_0_and_says_so(tmp_path, capsys):
+    out = tmp_path / "run"
+    main(["train", "--env", TINY, "--steps", "120", "--num-envs", "4", "--quiet", "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"note: {TINY} has no known dependency graph, so kappa is 0 (each block's mixer reads its own agents); "
+        f"for kappa 1, discover one (locfac discover --env {TINY} --out DIR) and add --graph DIR/graph.json "
+        "--kappa 1"
+    )
+    saved = yaml.safe_load((out / "config.yaml").read_text())
+    assert (saved["kappa"], saved["partition"]) == (0, "singletons")
+    # a kappa asked for is kept, and then it needs a graph
+    with pytest.raises(SystemExit):
+        main(["train", "--env", TINY, "--kappa", "1", "--quiet", "--out", str(tmp_path / "k1")])
+    assert "has no known dependency graph" in capsys.readouterr().err

@@ -87,3 +87,30 @@ def test_the_rules_catch_an_upward_import(tmp_path):
     assert not within("studies.cli", allowed("locfacmac.envs.hallway"))
     assert not within("locfacmac.training", allowed("locfacmac.learners.value"))
     assert within("groundwork.files", allowed("partitioning.figures"))
+
+
+def imported_modules(path: Path, modules: set[str]) -> set[str]:
+    """The project modules ``path`` imports, lazily or not; ``from package import module``
+    counts as the module, not the package."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            names = [f"{node.module}.{alias.name}" for alias in node.names]
+            found |= {n for n in names if n in modules} or ({node.module} & modules)
+        elif isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names} & modules
+    return found
+
+
+def test_no_two_modules_import_each_other_even_lazily():
+    import networkx as nx
+
+    modules = {module_name(p): p for p in SOURCES}
+    graph = nx.DiGraph(
+        (module, target)
+        for module, path in modules.items()
+        for target in imported_modules(path, set(modules))
+    )
+    assert graph.has_edge("locfacmac.envs.vmas_env", "locfacmac.envs.adapting")  # the graph is read
+    circles = [" -> ".join([*c, c[0]]) for c in nx.simple_cycles(graph)]
+    assert not circles, "import circles: " + "; ".join(circles)

@@ -33,8 +33,8 @@ from torch import Tensor
 
 from groundwork.configs import positive_int
 from groundwork.errors import InvalidInput
+from locfacmac.envs.adapting import draw_seeds, external_entry, import_module
 from locfacmac.envs.base import VecEnv
-from locfacmac.envs.external import draw_seeds, external_entry, import_module
 
 STATES = ("env", "observations")  # the global state: the env's state() where it has one, or all observations
 

@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 from typing import Any
 
 import torch
-from torch import Tensor
 
 from groundwork.configs import config_from_overrides, lookup, positive_int
 from groundwork.errors import InvalidInput
@@ -17,29 +14,7 @@ from locfacmac.envs.bcn import BCN, BCNConfig
 from locfacmac.envs.external import FORMS, external_spec, plugins
 from locfacmac.envs.hallway import Hallway, HallwayConfig
 from locfacmac.envs.multi_cartpole import MultiCartPole, MultiCartPoleConfig
-
-
-@dataclass(frozen=True)
-class EnvSpec:
-    """A registered environment.  ``train_defaults`` and ``discover_defaults`` are settings
-    of ``locfac train`` and ``locfac discover`` that suit this env (the paper's per-env
-    column, and what discovery measured), applied beneath whatever the user sets;
-    ``tuned_defaults`` are the tuned profile's settings for it (``locfacmac.train_config``);
-    ``reference`` builds its scripted reference policy (``locfacmac.envs.reference``).
-    ``env_class`` is called as ``env_class(config, num_envs, seed, device=, autoreset_mode=)``;
-    ``settings``, where given, makes the config from the user's settings instead of
-    ``config_class`` (envs that are not built in, ``locfacmac.envs.external``)."""
-
-    name: str
-    config_class: type
-    env_class: Callable[..., VecEnv]
-    summary: str
-    train_defaults: Mapping[str, Any] = field(default_factory=dict)
-    discover_defaults: Mapping[str, Any] = field(default_factory=dict)
-    reference: Callable[[VecEnv], Callable[[Tensor], Tensor]] | None = None
-    tuned_defaults: Mapping[str, Any] = field(default_factory=dict)
-    settings: Callable[[Mapping[str, Any]], Any] | None = None
-
+from locfacmac.envs.spec import EnvSpec
 
 ENVS: dict[str, EnvSpec] = {
     spec.name: spec

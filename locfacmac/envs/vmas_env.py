@@ -40,9 +40,9 @@ from torch import Tensor
 
 from groundwork.configs import positive_int
 from groundwork.errors import InvalidInput
+from locfacmac.envs.adapting import draw_seeds, external_entry, import_module
 from locfacmac.envs.base import CLOCKS, VecEnv, action_kind
 from locfacmac.envs.drawing import figure_to_array, new_figure
-from locfacmac.envs.external import draw_seeds, external_entry, import_module
 
 LOCAL_SWITCHES = ("shared_rew", "share_reward", "shared_reward")  # True: one reward for all
 REWARDS = ("local", "shared")
@@ -227,10 +227,20 @@ class VmasEnv(VecEnv):
         """The objects that hold the VMAS world's tensors, by a name that is the same in
         every env of this scenario."""
         owners: dict[str, Any] = {"adapter": self, "env": self.world, "scenario": self.world.scenario}
-        for entity in self.world.world.entities:
+        entities = self.world.world.entities
+        for entity in entities:
             owners[entity.name], owners[f"{entity.name}.state"] = entity, entity.state
             if getattr(entity, "action", None) is not None:
                 owners[f"{entity.name}.action"] = entity.action
+            # what an entity carries that keeps state of its own between steps: an agent's
+            # velocity controller (its PID's last error and integral, which multi_give_way's
+            # agents steer by), its dynamics.  Left out, a restored copy started from another
+            # copy's controller and rollout discovery found effects of the previous agent it
+            # intervened on (xi_ij > 0 for every i < j, exactly 0 for i > j)
+            for attribute, value in vars(entity).items():
+                if hasattr(value, "__dict__") and not isinstance(value, Tensor) and value not in entities:
+                    if value is not self.world.world and f"{entity.name}.{attribute}" not in owners:
+                        owners[f"{entity.name}.{attribute}"] = value
         return owners
 
     def _batch_tensors(self) -> dict[str, tuple[Any, str]]:
