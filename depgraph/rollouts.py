@@ -20,6 +20,10 @@ compared are ``samples`` actions drawn uniformly in the bounds for each state an
 q_i^j(s, v, c) for the sampled v of a_i and c of a_j, so xi is the max over the sampled
 a_i of the variance over the sampled a_j.  Needs a simulator whose copies can be saved
 and restored (``VecEnv.snapshot``/``restore``), which all built-in envs are.
+
+Each world also runs one more copy, which repeats the first copy's a_j: what separates
+their returns is the env's own noise, and ``depgraph.significance`` tests each pair's
+effect against it (the noise floor; (A + 1) / A of the env steps).
 """
 
 from __future__ import annotations

@@ -85,3 +85,14 @@ def test_the_line_of_carts_keeps_its_edges_each_with_its_floor_and_test(tmp_path
     assert all(float(r["p_holm"]) <= 0.05 and float(r["floor"]) < float(r["weight"]) for r in rows)
     relative = found.evidence.relative(found.raw)
     assert (relative >= 0).all() and relative[0, 1] > 0
+
+
+def test_the_paper_hallways_groups_all_clear_the_noise_floor_at_its_rollout_defaults():
+    from depgraph.report import discovered_graph
+    from locfacmac.envs import make_env
+
+    config = discover_config({"env": "hallway", "mode": "rollout"})
+    found = discover(config, show_progress=False)
+    _, graph, _ = discovered_graph(found.xi, config, found.evidence)
+    truth = make_env("hallway").true_graph()
+    assert sorted(tuple(sorted(e)) for e in graph.edges) == sorted(tuple(sorted(e)) for e in truth.edges)

@@ -66,6 +66,11 @@ DISCOVER_DEFAULTS = {
     "steps": 400_000,
     "reward_reserve": 0.5,
     "normalise": "row",
+    # rollout mode: a group's member changes the others' return only when the group can
+    # still arrive within the horizon, in a few worlds of a few states; 256 states left
+    # 6 of the 12-agent hallway's 9 edges below the noise floor, 4,096 clear all of them
+    # (f1 1 on seeds 0-4, about 9 s; BENCHMARKS.md, "Discovery you can trust")
+    "rollout_states": 4096,
 }
 
 ACTIVE, SCORED, FAILED = 0, 1, 2
