@@ -61,6 +61,22 @@ def install() -> None:
 
 
 @contextmanager
+def installed() -> Iterator[None]:
+    """:func:`install` for the block only, the handlers before it put back after (a Ray
+    worker's own, which it shuts down by)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {signum: signal.getsignal(signum) for signum in SIGNALS}
+    install()
+    try:
+        yield
+    finally:
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
+
+
+@contextmanager
 def safe_points() -> Iterator[None]:
     """Within: signals are requests that :func:`requested` reports."""
     if _state["depth"] == 0:

@@ -149,16 +149,16 @@ def ray_cell(
     Returns the result, the cell's files when they were made in a copy, and the node."""
     ray = require_ray()
     node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
-    # ray.cancel raises KeyboardInterrupt through the SIGINT handler: with ours, a
-    # cancelled cell checkpoints at its next safe point and returns what it saved
-    stopping.install()
+    # ray.cancel raises KeyboardInterrupt through the SIGINT handler: with ours (for the
+    # task only), a cancelled cell checkpoints at its next safe point and returns what it saved
     marker = Path(study_dir) / TOKEN
     if marker.is_file() and marker.read_text() == token:
-        try:
-            return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
-        except stopping.Stopped:
-            return STOPPED_RESULT, None, node
-    with tempfile.TemporaryDirectory() as scratch:
+        with stopping.installed():
+            try:
+                return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
+            except stopping.Stopped:
+                return STOPPED_RESULT, None, node
+    with tempfile.TemporaryDirectory() as scratch, stopping.installed():
         unpack_dir(before, scratch)
         try:
             result = run_cell(scratch, config, episodes, eval_seed)
