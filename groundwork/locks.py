@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import fcntl
 import os
-import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -54,7 +53,8 @@ def exclusive_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
             yield path
         except BaseException:
             if made and _only_the_lock(path):
-                shutil.rmtree(made[-1], ignore_errors=True)
+                (path / LOCK).unlink(missing_ok=True)
+                _remove_empty(made)
             raise
     finally:
         handle.close()  # releases the lock
@@ -67,6 +67,16 @@ def _missing_parents(path: Path) -> list[Path]:
         missing.append(path)
         path = path.parent
     return missing
+
+
+def _remove_empty(made: list[Path]) -> None:
+    """Remove ``made`` (deepest first) while each is empty: a folder this call made may
+    since hold another process's work (a study's cells share their parents)."""
+    for folder in made:
+        try:
+            folder.rmdir()
+        except OSError:
+            return
 
 
 def _only_the_lock(path: Path) -> bool:

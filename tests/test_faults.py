@@ -376,3 +376,16 @@ def test_the_non_finite_check_names_the_tensor_the_copy_the_step_and_the_agent()
         EnvFailed, match=r"^the env hallway returned nan in its state \(copy 3, after step 4 of"
     ):
         check_finite(env, state=state)
+
+
+def test_a_failed_start_removes_only_the_empty_folders_it_made(tmp_path):
+    from groundwork.errors import InvalidInput
+    from groundwork.locks import exclusive_folder
+
+    mine, theirs = tmp_path / "study" / "alg" / "seed0", tmp_path / "study" / "alg" / "seed1"
+    with pytest.raises(InvalidInput):
+        with exclusive_folder(mine):
+            theirs.mkdir()  # another cell starts beside this one meanwhile
+            (theirs / "metrics.csv").write_text("t_env\n")
+            raise InvalidInput("bad partition")
+    assert not mine.exists() and (theirs / "metrics.csv").is_file()
