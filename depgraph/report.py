@@ -173,10 +173,9 @@ def write_discovery(
     evidence = found.evidence
     write_exports(out, found.xi, graph, edge_evidence(graph, found.raw, evidence) if evidence else None)
     significant = evidence.significant(config.alpha) if evidence is not None else None
+    pairs = evidence_rows(found.raw, evidence, config.alpha) if evidence is not None else []
     if evidence is not None:
-        write_text(
-            out / "pairs.csv", csv_text(evidence_rows(found.raw, evidence, config.alpha), PAIR_COLUMNS)
-        )
+        write_text(out / "pairs.csv", csv_text(pairs, PAIR_COLUMNS))
     scaled = ""
     if config.normalise != "none":
         write_npy(out / "xi_raw.npy", found.raw)
@@ -209,7 +208,7 @@ def write_discovery(
             "alpha": config.alpha,
             "states": evidence.states,
             "significant_pairs": int(significant.sum()),
-            "pairs": evidence_rows(found.raw, evidence, config.alpha),
+            "pairs": pairs,
         }
         if not graph.number_of_edges():
             summary["note"] = NOTHING_FOUND.format(alpha=config.alpha, states=evidence.states)

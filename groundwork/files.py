@@ -24,13 +24,11 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     is raised as :class:`WriteFailed` naming ``path``.
     """
     path = Path(path)
-    try:
+    with refused_writes(path):
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.close(fd)
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; outputs are ordinary files
-    except OSError as error:
-        raise WriteFailed(path, error) from error
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -42,15 +40,21 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise
 
 
+@contextmanager
+def refused_writes(path: str | Path) -> Iterator[None]:
+    """An OSError in the block is :class:`WriteFailed` naming ``path``."""
+    try:
+        yield
+    except OSError as error:
+        raise WriteFailed(path, error) from error
+
+
 def append_line(path: str | Path, line: str) -> None:
     """Append one line to ``path`` (a log that grows as a run goes); a refused write is
     :class:`WriteFailed`.  A line cut short by a full disk is dropped on resume, which
     keeps only the rows its checkpoint counted."""
-    try:
-        with open(path, "a") as handle:
-            handle.write(line + "\n")
-    except OSError as error:
-        raise WriteFailed(path, error) from error
+    with refused_writes(path), open(path, "a") as handle:
+        handle.write(line + "\n")
 
 
 def writable_dir(path: str | Path, flag: str) -> Path:

@@ -14,8 +14,8 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from groundwork.errors import InvalidInput, WriteFailed
-from groundwork.files import writable_dir
+from groundwork.errors import InvalidInput
+from groundwork.files import refused_writes, writable_dir
 
 LOCK = ".locfac.lock"
 
@@ -30,11 +30,9 @@ def exclusive_folder(path: str | Path, flag: str = "--out") -> Iterator[Path]:
     nothing behind)."""
     path = writable_dir(path, flag)
     made = _missing_parents(path)
-    try:
+    with refused_writes(path / LOCK):
         path.mkdir(parents=True, exist_ok=True)
         handle = open(path / LOCK, "a+")
-    except OSError as error:
-        raise WriteFailed(path / LOCK, error) from error
     try:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)

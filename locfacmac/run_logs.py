@@ -18,12 +18,11 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from groundwork.errors import InvalidInput, WriteFailed
+from groundwork.errors import InvalidInput
+from groundwork.files import refused_writes
 
 LOGGERS = ("tensorboard", "wandb", "none")
 
@@ -37,11 +36,11 @@ class RunLogs:
     def __init__(self, out: Path, logger: str, settings: dict[str, Any], kept: list[dict[str, Any]]) -> None:
         self.out, self.settings = out, settings
         self.board = self.wandb = None
-        with writing(out / "tensorboard"):
+        with refused_writes(out / "tensorboard"):
             self.board = tensorboard_writer(out) if logger != "none" else None
             for row in kept:
                 self._board_row(numbers_of(row), row["t_env"])
-        with writing(out / "wandb"):
+        with refused_writes(out / "wandb"):
             self.wandb = wandb_run(out, settings, resumed=bool(kept)) if logger == "wandb" else None
 
     def _board_row(self, numbers: dict[str, float], step: int) -> None:
@@ -51,22 +50,22 @@ class RunLogs:
 
     def row(self, row: dict[str, Any]) -> None:
         numbers = numbers_of(row)
-        with writing(self.out / "tensorboard"):
+        with refused_writes(self.out / "tensorboard"):
             self._board_row(numbers, row["t_env"])
         if self.wandb is not None:
-            with writing(self.out / "wandb"):
+            with refused_writes(self.out / "wandb"):
                 self.wandb.log(numbers, step=int(row["t_env"]))
 
     def flush(self) -> None:
         if self.board is not None:  # a crashed run's events then show it up to its checkpoint
-            with writing(self.out / "tensorboard"):
+            with refused_writes(self.out / "tensorboard"):
                 self.board.flush()
 
     def finished(self, final: dict[str, Any]) -> None:
         """The run's settings beside its final test return, for TensorBoard's hparams tab."""
         if self.board is not None and final:
             hparams = {k: v for k, v in self.settings.items() if isinstance(v, (int, float, str, bool))}
-            with writing(self.out / "tensorboard"):
+            with refused_writes(self.out / "tensorboard"):
                 self.board.add_hparams(hparams, {f"final/{k}": v for k, v in final.items()}, run_name=".")
         if self.wandb is not None:
             self.wandb.summary.update(final)
@@ -74,20 +73,12 @@ class RunLogs:
     def close(self) -> None:
         board, self.board = self.board, None
         if board is not None:
-            with writing(self.out / "tensorboard"):
+            with refused_writes(self.out / "tensorboard"):
                 board.close()
         run, self.wandb = self.wandb, None
         if run is not None:
-            with writing(self.out / "wandb"):
+            with refused_writes(self.out / "wandb"):
                 run.finish()
-
-
-@contextmanager
-def writing(path: Path) -> Iterator[None]:
-    try:
-        yield
-    except OSError as error:
-        raise WriteFailed(path, error) from error
 
 
 def numbers_of(row: dict[str, Any]) -> dict[str, float]:

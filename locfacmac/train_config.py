@@ -312,6 +312,7 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
         "kappa": spec.kappa if spec.kappa is not None else 1,
     }
     config = {**layered, **given}
+    probe = None  # one copy of the env, built only when a default needs to look at it
     partition = given.get("partition", "auto")
     if spec.partition is not None:
         if partition not in ("auto", spec.partition) and PartitionSpec.parse(
@@ -323,22 +324,27 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
             )
         partition = spec.partition
     elif partition == "auto":
-        env = make_env(given["env"], num_envs=1, **env_args)
-        partition = "groups" if env.reward_groups is not None else "singletons"
-    if kappa_falls_back(given, spec.kappa, env_args):
-        config["kappa"] = 0
+        probe = make_env(given["env"], num_envs=1, **env_args)
+        partition = "groups" if probe.reward_groups is not None else "singletons"
+    if kappa_left_to_default(given, spec.kappa):
+        probe = probe or make_env(given["env"], num_envs=1, **env_args)
+        if probe.true_graph() is None:
+            config["kappa"] = 0  # no graph to count hops on: a first `locfac train --env ENV` still runs
     config["partition"] = PartitionSpec.parse(partition)
     config["graph"] = GraphSpec.parse(given.get("graph"))
     return config_from_overrides(TrainConfig, config, "train")
 
 
-def kappa_falls_back(given: Mapping[str, Any], fixed: int | None, env_args: Mapping[str, Any]) -> bool:
-    """Whether kappa, left to its default of 1, becomes 0: the env knows no dependency graph
-    and none was named, so there are no hops to count and a first ``locfac train --env ENV``
-    still runs (the command line says so in one line, :data:`KAPPA_FALLBACK`)."""
-    if "kappa" in given or "graph" in given or fixed is not None:
-        return False
-    return make_env(given["env"], num_envs=1, **env_args).true_graph() is None
+def kappa_left_to_default(given: Mapping[str, Any], fixed: int | None) -> bool:
+    """Whether neither the user (kappa, graph) nor the algorithm chose kappa."""
+    return "kappa" not in given and "graph" not in given and fixed is None
+
+
+def kappa_fell_back(overrides: Mapping[str, Any], config: TrainConfig) -> bool:
+    """Whether ``resolve_train_config`` made kappa 0 because the env knows no graph (a
+    default kappa is 1 otherwise); the command line then says so, :data:`KAPPA_FALLBACK`."""
+    given = {k: v for k, v in overrides.items() if not (v is None and k in LAYERED)}
+    return config.kappa == 0 and kappa_left_to_default(given, algorithm(config.alg).kappa)
 
 
 KAPPA_FALLBACK = (

@@ -28,7 +28,6 @@ from groundwork.errors import EnvFailed, Fault, InvalidInput, TrainingDiverged
 from groundwork.files import writable_dir, write_text
 from groundwork.locks import exclusive_folder
 from groundwork.progress import progress_bar
-from groundwork.stopping import Stopped
 from groundwork.tables import read_rows
 from locfacmac.acting import AgentActor, exploration_at
 from locfacmac.algorithms import algorithm
@@ -203,7 +202,7 @@ def train(
 
     ``out`` is this process's alone while it trains (``groundwork.locks``).  A signal
     that :mod:`groundwork.stopping` routes stops the run after the iteration under way,
-    with a checkpoint written (:class:`Stopped`).  A fault of the disk or of the env
+    with a checkpoint written (``stopping.Stopped``).  A fault of the disk or of the env
     (:class:`Fault`) says where the last complete checkpoint is."""
     out = Path(out)
     with exclusive_folder(out), stopping.safe_points():
@@ -279,11 +278,10 @@ def train_in(config: TrainConfig, out: Path, resume: bool, show_progress: bool) 
                 save()
                 while state.next_checkpoint <= state.t_env:
                     state.next_checkpoint += config.checkpoint_interval
-            signum = stopping.requested()
-            if signum is not None and not state.finished:
+            if stopping.requested() is not None and not state.finished:
                 if checkpointed != state.t_env:
                     save()
-                raise Stopped(signum, f"a checkpoint at t_env {state.t_env:,} in {checkpoint_path}")
+                stopping.stop_if_requested(f"a checkpoint at t_env {state.t_env:,} in {checkpoint_path}")
         save_checkpoint(final_path, trained_policy(run))
     except TrainingDiverged as error:
         where = (

@@ -149,22 +149,23 @@ def ray_cell(
     Returns the result, the cell's files when they were made in a copy, and the node."""
     ray = require_ray()
     node = ray.get_runtime_context().get_node_id() if ray.is_initialized() else "local"
-    # ray.cancel raises KeyboardInterrupt through the SIGINT handler: with ours (for the
-    # task only), a cancelled cell checkpoints at its next safe point and returns what it saved
     marker = Path(study_dir) / TOKEN
     if marker.is_file() and marker.read_text() == token:
-        with stopping.installed():
-            try:
-                return run_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
-            except stopping.Stopped:
-                return STOPPED_RESULT, None, node
-    with tempfile.TemporaryDirectory() as scratch, stopping.installed():
+        return stoppable_cell(str(Path(study_dir) / cell_path), config, episodes, eval_seed), None, node
+    with tempfile.TemporaryDirectory() as scratch:
         unpack_dir(before, scratch)
+        return stoppable_cell(scratch, config, episodes, eval_seed), pack_dir(scratch), node
+
+
+def stoppable_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: int) -> dict[str, Any]:
+    """``run_cell`` in a Ray task.  ray.cancel raises KeyboardInterrupt through the SIGINT
+    handler: with ours (for the task only), a cancelled cell checkpoints at its next safe
+    point and ends with :data:`STOPPED_RESULT`."""
+    with stopping.installed():
         try:
-            result = run_cell(scratch, config, episodes, eval_seed)
+            return run_cell(cell_dir, config, episodes, eval_seed)
         except stopping.Stopped:
-            result = STOPPED_RESULT
-        return result, pack_dir(scratch), node
+            return dict(STOPPED_RESULT)
 
 
 def require_ray() -> Any:

@@ -299,13 +299,12 @@ def train_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_train(args: argparse.Namespace) -> None:
-    from locfacmac.algorithms import algorithm
-    from locfacmac.train_config import KAPPA_FALLBACK, kappa_falls_back, resolve_train_config
+    from locfacmac.train_config import KAPPA_FALLBACK, kappa_fell_back, resolve_train_config
     from locfacmac.training import train
 
     overrides = train_overrides(args)
     config = resolve_train_config(overrides)
-    if config.kappa == 0 and kappa_falls_back(overrides, algorithm(config.alg).kappa, config.env_args):
+    if kappa_fell_back(overrides, config):
         print(KAPPA_FALLBACK.format(env=config.env), file=sys.stderr)
     result = train(config, args.out, resume=args.resume, show_progress=not args.quiet)
     print(
