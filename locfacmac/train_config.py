@@ -8,9 +8,11 @@
 3. the environment's ``train_defaults`` (the paper's per-env column: epsilon anneal time,
    batch size, critic/mixer learning rate; ``locfacmac.envs.registry``);
 4. the learner's ``train_defaults`` (``locfacmac.learners.LEARNERS``: the soft target rate);
-5. in the ``tuned`` profile (the default) only: :data:`TUNED_DEFAULTS`, then the learner's
-   and the env's ``tuned_defaults``: what measured best for the time to a return
-   (BENCHMARKS.md, "Learning").  ``profile=paper`` skips this layer (the paper's table);
+5. the profile's layer.  ``recipe`` (the default): :data:`RECIPE`, one way to learn for
+   every env, built in or brought (BENCHMARKS.md, "Learning out of the box").  ``tuned``:
+   :data:`TUNED_DEFAULTS`, then the learner's and the env's ``tuned_defaults``, the
+   per-env profiles measured best before the recipe (BENCHMARKS.md, "Learning").
+   ``paper``: nothing (the paper's table);
 6. the algorithm's fixed partition and kappa (``locfacmac.algorithms``), else kappa 1 and
    the partition ``groups`` where the env has reward groups, ``singletons`` otherwise;
 7. the user's overrides (``--config``, the options, ``--set``).
@@ -56,7 +58,29 @@ FALLBACK_ENV_DEFAULTS: dict[str, Any] = {
 }
 OPTIMISERS = ("adam", "rmsprop")
 EXPLORATIONS = ("agent", "block")
-PROFILES = ("tuned", "paper")
+PROFILES = ("recipe", "tuned", "paper")
+# The recipe: how to learn, the same for every env and learner.  It is what the tuned
+# profiles of multi_cartpole and bcn had in common, and what then measured best on VMAS
+# navigation, a task nobody tuned (BENCHMARKS.md, "Learning out of the box"): one
+# feed-forward net shared by the agents with their ids, the episode's progress as an input,
+# updates on 64 pieces of 16 steps at a fixed replay ratio of 40 per 1,000 env steps (short
+# early episodes get few updates; at 20 per 1,000 discrete navigation stayed near random
+# play for 100k steps), a faster critic and exploration annealed over 30k steps.  Monotonic
+# critic mixers: signed ones left continuous bcn at random play.  An env's own
+# train_defaults still set what belongs to the task (its episode limit, its copies).
+# A user who sets updates_per_iteration alone gets that loop (updates_per_kstep 0).
+RECIPE: dict[str, Any] = {
+    "agent_net": "mlp",
+    "share_params": True,
+    "agent_id": True,
+    "time_input": "fraction",
+    "chunk_len": 16,
+    "batch_size": 64,
+    "updates_per_kstep": 40.0,
+    "critic_lr": 0.003,
+    "epsilon_anneal_steps": 30_000,
+    "monotonic_mixer": True,
+}
 # The tuned profile's settings for every env and learner (BENCHMARKS.md, "Learning"):
 # the time in every net's inputs, because the tasks are time-limited (without it a critic's
 # target is not a function of its inputs, and a waiting convention cannot be expressed).
@@ -72,8 +96,8 @@ class TrainConfig:
     env: str
     env_args: dict[str, Any] = field(default_factory=dict)
     alg: str = "locfacmac"
-    # which defaults lie beneath the user's settings: "tuned" or "paper" (the module docstring)
-    profile: str = "tuned"
+    # which defaults lie beneath the user's settings: "recipe", "tuned" or "paper" (the module docstring)
+    profile: str = "recipe"
     partition: PartitionSpec
     graph: GraphSpec = GraphSpec()  # the graph kappa hops are counted on; default the env's true graph
     kappa: int  # hop radius of the block neighbourhoods
@@ -298,12 +322,16 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
     env_args = given.get("env_args", {})
     if not isinstance(env_args, dict):
         raise InvalidInput(f"train: env_args must be a mapping of env settings, got {env_args!r}")
-    profile = given.get("profile", "tuned")
+    profile = given.get("profile", "recipe")
     if profile not in PROFILES:
         raise InvalidInput(f"train: profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     env = env_spec(given["env"])
     learner = learner_kind(acting_learner(spec.learner, given["env"], env_args))
-    tuned = {**TUNED_DEFAULTS, **learner.tuned_defaults, **env.tuned_defaults} if profile == "tuned" else {}
+    tuned = {
+        "recipe": RECIPE,
+        "tuned": {**TUNED_DEFAULTS, **learner.tuned_defaults, **env.tuned_defaults},
+        "paper": {},
+    }[profile]
     layered: dict[str, Any] = {
         **FALLBACK_ENV_DEFAULTS,
         **env.train_defaults,
@@ -312,6 +340,8 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
         "kappa": spec.kappa if spec.kappa is not None else 1,
     }
     config = {**layered, **given}
+    if "updates_per_iteration" in given and "updates_per_kstep" not in given:
+        config["updates_per_kstep"] = 0.0  # the user's own loop, not the recipe's replay ratio
     probe = None  # one copy of the env, built only when a default needs to look at it
     partition = given.get("partition", "auto")
     if spec.partition is not None:

@@ -1,8 +1,9 @@
 """Running one cell, in whatever process or node a backend gives it.
 
 ``run_cell`` trains (resuming from the cell's checkpoint when one is there), evaluates
-``final.pt`` and ``best.pt`` (the best greedy test's weights) greedily on the same episodes
-and writes ``result.json`` last, so a cell with a ``result.json``
+``final.pt`` greedily on the study's evaluation episodes and ``best.pt`` (the best greedy
+test's weights) on :data:`ABSOLUTE_FACTOR` times as many (marl-eval's absolute metric,
+the study's headline), and writes ``result.json`` last, so a cell with a ``result.json``
 whose status is ``done`` is finished and anything else is partial.  Errors (a diverged
 run, bad input, a crash in the learner) are caught and recorded in ``result.json`` as
 ``failed`` with the error line, so one failing cell never stops the others.
@@ -22,6 +23,10 @@ from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
 
 RESULT = "result.json"
+# marl-eval's absolute metric: the run's best policy re-evaluated at the end on ten times
+# the episodes of the final evaluation, so the headline does not hang on the last update
+# (a hallway run's final weights fell back on 3 of 5 seeds while best.pt held the maximum)
+ABSOLUTE_FACTOR = 10
 
 
 def read_result(cell_dir: str | Path) -> dict[str, Any] | None:
@@ -51,7 +56,8 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
         trained = train(train_config_from_dict(config, cell_dir), out, resume=True, show_progress=False)
         final = evaluate(out / "final.pt", episodes, seed=eval_seed)
         # A run that was never tested (a log interval past its steps) has no best.pt.
-        best = evaluate(out / "best.pt", episodes, seed=eval_seed) if (out / "best.pt").is_file() else None
+        best = out / "best.pt" if (out / "best.pt").is_file() else out / "final.pt"
+        absolute = evaluate(best, ABSOLUTE_FACTOR * episodes, seed=eval_seed)
         result = {
             "status": "done",
             "t_env": trained.t_env,
@@ -63,7 +69,11 @@ def run_cell(cell_dir: str, config: dict[str, Any], episodes: int, eval_seed: in
             "final_returns": list(final.returns),
             "reference": final.reference,
             "final_fraction_of_reference": final.fraction_of_reference,
-            "best_return": best.mean if best else float("nan"),
+            "absolute_return": absolute.mean,
+            "absolute_return_low": absolute.low,
+            "absolute_return_high": absolute.high,
+            "absolute_returns": list(absolute.returns),
+            "absolute_of": best.name,
         }
     except Exception as error:  # noqa: BLE001 - every failure is recorded, the study goes on
         line = str(error).splitlines()[0] if str(error) else type(error).__name__

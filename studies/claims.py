@@ -1,13 +1,14 @@
 """The paper's three claims, checked on a study's own numbers (``claims.csv``, the report).
 
 - **Loc-FACMAC > FACMAC** and **LOMAQ > QMIX**: each algorithm's best variant (its best
-  partition and kappa) against the other's best, by mean final greedy return over seeds,
+  partition and kappa) against the other's best, by the mean over seeds of the headline
+  return (``studies.results.HEADLINE``: the absolute metric, ``best.pt`` re-evaluated),
   with the probability of improvement and whether the two 95% bootstrap intervals are
   disjoint ("separated").  Three seeds rarely separate anything; the columns say so
   rather than leaving it to the reader.
 - **More blocks is better** (the paper's Section V-D), for each partitioned algorithm with
   its one-block counterpart as the 1-block point (FACMAC is Loc-FACMAC over one block,
-  QMIX is LOMAQ over one): the best mean final return at each number of blocks, and
+  QMIX is LOMAQ over one): the best mean headline return at each number of blocks, and
   whether it never falls as the number of blocks grows.  The Spearman correlation of
   blocks and return over those points is given as well.
 
@@ -21,7 +22,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from studies.results import best_of, final_scores, fmt
+from studies.results import HEADLINE, best_of, fmt, scores
 from studies.stats import probability_of_improvement
 
 # (partitioned algorithm, its one-block form): the pairs each claim is checked on
@@ -36,40 +37,39 @@ def ordering(
     a, b = best_of(table, better), best_of(table, worse)
     if a is None or b is None:
         return None
-    p = probability_of_improvement(
-        [final_scores(rows, env, a["variant"])], [final_scores(rows, env, b["variant"])]
-    )
-    separated = a["final_ci_low"] > b["final_ci_high"] or b["final_ci_low"] > a["final_ci_high"]
+    p = probability_of_improvement([scores(rows, env, a["variant"])], [scores(rows, env, b["variant"])])
+    low, high, mean = f"{HEADLINE}_ci_low", f"{HEADLINE}_ci_high", f"{HEADLINE}_mean"
+    separated = a[low] > b[high] or b[low] > a[high]
     evidence = (
-        f"{a['variant']} {fmt(a['final_mean'])} against {b['variant']} {fmt(b['final_mean'])}; "
+        f"{a['variant']} {fmt(a[mean])} against {b['variant']} {fmt(b[mean])}; "
         f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}"
     )
     return {
         "env": env,
         "claim": f"{NAMES[better]} > {NAMES[worse]}",
-        "holds": a["final_mean"] > b["final_mean"],
+        "holds": a[mean] > b[mean],
         "evidence": evidence,
     }
 
 
 def blocks_ladder(table: list[dict[str, Any]], env: str, alg: str, one_block: str) -> dict[str, Any] | None:
+    mean = f"{HEADLINE}_mean"
     best: dict[int, dict[str, Any]] = {}
     for r in table:
         if r["seeds"] and (r["alg"] == alg or (r["alg"] == one_block and r["n_blocks"] == 1)):
-            if r["n_blocks"] not in best or r["final_mean"] > best[r["n_blocks"]]["final_mean"]:
+            if r["n_blocks"] not in best or r[mean] > best[r["n_blocks"]][mean]:
                 best[r["n_blocks"]] = r
     if len(best) < 2:
         return None
     counts = sorted(best)
-    means = [best[n]["final_mean"] for n in counts]
+    means = [best[n][mean] for n in counts]
     rho = (
         float(stats.spearmanr(counts, means).statistic)
         if len(counts) > 2
         else float(np.sign(means[1] - means[0]))
     )
     points = ", ".join(
-        f"{n} block{'s' if n != 1 else ''} {fmt(best[n]['final_mean'])} ({best[n]['variant']})"
-        for n in counts
+        f"{n} block{'s' if n != 1 else ''} {fmt(best[n][mean])} ({best[n]['variant']})" for n in counts
     )
     return {
         "env": env,

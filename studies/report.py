@@ -2,9 +2,10 @@
 
 Per env: the xi heatmap and discovered graph (from the discovery step), the chosen
 partitions drawn on the graph kappa hops used, learning curves with 95% bootstrap bands
-per algorithm and per partition, the final-return table, Loc-FACMAC's improvement over
-each baseline in percent with the probability of improvement, and the partition
-ablation (final return against number of blocks and against training time), and the
+per algorithm and per partition, the return table (the absolute metric, ``best.pt``
+re-evaluated, as the headline, with the final return beside it), Loc-FACMAC's improvement
+over each baseline in percent with the probability of improvement, and the partition
+ablation (headline return against number of blocks and against training time), and the
 paper's claims checked on these runs (``studies.claims``, also ``claims.csv``).  A short
 summary generated from the numbers closes each section.  Curves are written as PNG and
 SVG; the rest as PNG.
@@ -27,11 +28,11 @@ from matplotlib.ticker import MaxNLocator
 
 from groundwork.files import atomic_path, write_text
 from locfacmac.envs.drawing import colour, new_figure
-from studies.cell_run import read_result
+from studies.cell_run import ABSOLUTE_FACTOR, read_result
 from studies.cells import Cell
 from studies.claims import CLAIM_COLUMNS, claim_lines, paper_claims
 from studies.report_html import write_html
-from studies.results import best_of, comparisons, csv_text, fmt, read_curve
+from studies.results import HEADLINE, best_of, comparisons, csv_text, fmt, read_curve
 from studies.stats import bootstrap_mean_band
 from studies.study_config import StudyConfig
 
@@ -106,7 +107,7 @@ def draw_partitions(
 
 
 def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[Path]:
-    """Final return against number of blocks (partition-taking algorithms), and against training time."""
+    """The headline (absolute) return against number of blocks, and against training time."""
     fig = new_figure(9.0, 3.8, dpi=100)
     left = fig.add_axes((0.07, 0.14, 0.38, 0.7))
     right = fig.add_axes((0.56, 0.14, 0.38, 0.7))
@@ -116,15 +117,17 @@ def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[P
         if not rows:
             continue
         x = [r["n_blocks"] for r in rows]
-        y = np.array([r["final_mean"] for r in rows])
-        err = np.array([[m - r["final_ci_low"], r["final_ci_high"] - m] for r, m in zip(rows, y)]).T
+        y = np.array([r[f"{HEADLINE}_mean"] for r in rows])
+        err = np.array(
+            [[m - r[f"{HEADLINE}_ci_low"], r[f"{HEADLINE}_ci_high"] - m] for r, m in zip(rows, y)]
+        ).T
         left.errorbar(x, y, yerr=err, fmt="o", color=colour(k), capsize=3, label=alg)
         right.errorbar([r["wall_s_mean"] for r in rows], y, yerr=err, fmt="o", color=colour(k), capsize=3)
         for r, xi, yi in zip(rows, [r["wall_s_mean"] for r in rows], y):
             right.annotate(r["partition"], (xi, yi), fontsize=6, xytext=(3, 3), textcoords="offset points")
     left.xaxis.set_major_locator(MaxNLocator(integer=True))
     left.set_xlabel("number of blocks", fontsize=8)
-    left.set_ylabel("final greedy return (mean, 95% CI)", fontsize=8)
+    left.set_ylabel("absolute greedy return (best.pt; mean, 95% CI)", fontsize=8)
     right.set_xlabel("training wall time per cell (s)", fontsize=8)
     for ax in (left, right):
         ax.tick_params(labelsize=7)
@@ -138,18 +141,21 @@ def steps_text(value: float) -> str:
     return "never" if value is None or math.isnan(value) else f"{value:,.0f}"
 
 
+def interval(r: dict[str, Any], measure: str) -> str:
+    return f"{fmt(r[f'{measure}_mean'])} ({fmt(r[f'{measure}_ci_low'])} to {fmt(r[f'{measure}_ci_high'])})"
+
+
 def final_table(table: list[dict[str, Any]]) -> list[str]:
     lines = [
-        "| variant | blocks | mixer cost | seeds | final return (95% CI) | of reference | IQM | best.pt | AUC "
-        "| steps to 90% | wall s to 90% of reference | wall s |",
-        "|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| variant | blocks | mixer cost | seeds | absolute return (95% CI) | of reference | IQM "
+        "| final return (95% CI) | final of reference | AUC | steps to 90% | wall s to 90% of reference | wall s |",
+        "|---|---:|---:|---:|---|---:|---:|---|---:|---:|---:|---:|---:|",
     ]
-    for r in sorted(table, key=lambda r: -r["final_mean"] if r["seeds"] else math.inf):
+    for r in sorted(table, key=lambda r: -r[f"{HEADLINE}_mean"] if r["seeds"] else math.inf):
         lines.append(
             f"| {r['variant']} | {r['n_blocks']} | {r['mixer_cost']} | {r['seeds']} | "
-            f"{fmt(r['final_mean'])} ({fmt(r['final_ci_low'])} to {fmt(r['final_ci_high'])}) | "
-            f"{percent(r['final_fraction_mean'])} | {fmt(r['final_iqm'])} | {fmt(r['best_mean'])} | "
-            f"{fmt(r['auc_mean'])} | "
+            f"{interval(r, 'absolute')} | {percent(r['absolute_fraction_mean'])} | {fmt(r['absolute_iqm'])} | "
+            f"{interval(r, 'final')} | {percent(r['final_fraction_mean'])} | {fmt(r['auc_mean'])} | "
             f"{steps_text(r['steps_to_90_median'])} | {fmt(r['wall_s_to_90_reference_median'], 4)} | "
             f"{fmt(r['wall_s_mean'], 4)} |"
         )
@@ -170,7 +176,7 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
     lines = [
         f"Loc-FACMAC here is its best partition, **{found[0]['variant']}**.",
         "",
-        "| baseline | its final return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) (95% CI) |",
+        "| baseline | its absolute return | Loc-FACMAC improvement | P(Loc-FACMAC > baseline) (95% CI) |",
         "|---|---:|---:|---:|",
     ]
     said = []
@@ -251,13 +257,14 @@ def env_section(
         draw_curves(out, cells, partitioned, figures / f"{env}_curves_partitions.png", f"{env}: partitions")
         lines += [f"![curves per partition](figures/{env}_curves_partitions.png)", ""]
     lines += [
-        "### Final greedy return",
+        "### Greedy return: absolute and final",
         "",
-        f"Each cell's `final.pt` over {study.evaluation.episodes} greedy episodes; mean over seeds with a 95% "
-        "stratified-bootstrap interval; 'of reference' is the mean over seeds of the final return as a share of "
-        "the env's scripted reference policy (`locfac envs reference`); best.pt is the mean over seeds of "
-        "the same episodes' return under each cell's `best.pt`, the weights of its best greedy test during "
-        "training (selected on the tests, so it is an optimistic figure); AUC is the learning curve's mean "
+        f"The headline is marl-eval's absolute metric: each cell's `best.pt` (the weights of its best greedy "
+        f"test during training) re-evaluated at the end on {ABSOLUTE_FACTOR * study.evaluation.episodes} greedy "
+        f"episodes, so it does not hang on the luck of the last update; the final return is `final.pt` over "
+        f"{study.evaluation.episodes} episodes of the same seed.  Each is a mean over seeds with a 95% "
+        "stratified-bootstrap interval; 'of reference' is the mean over seeds of the return as a share of "
+        "the env's scripted reference policy (`locfac envs reference`); AUC is the learning curve's mean "
         "height; steps to 90% is the median first step reaching 90% of the best test return seen on this "
         "env; wall s to 90% of reference is the median training time to the first greedy test at 90% of the "
         "reference, over the seeds that got there.",
@@ -288,12 +295,12 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims:
     finished = [r for r in table if r["seeds"]]
     if not finished:
         return f"No cell of {env} finished."
-    best = max(finished, key=lambda r: r["final_mean"])
+    best = max(finished, key=lambda r: r[f"{HEADLINE}_mean"])
     text = (
         f"On {env} the best variant is **{best['variant']}** ({best['n_blocks']} blocks, mixer cost "
-        f"{best['mixer_cost']}): final greedy return {fmt(best['final_mean'])} "
-        f"(95% CI {fmt(best['final_ci_low'])} to {fmt(best['final_ci_high'])}, {best['seeds']} seeds), "
-        f"trained in {fmt(best['wall_s_mean'], 4)} s per cell."
+        f"{best['mixer_cost']}): absolute greedy return {fmt(best['absolute_mean'])} "
+        f"(95% CI {fmt(best['absolute_ci_low'])} to {fmt(best['absolute_ci_high'])}, {best['seeds']} seeds; "
+        f"final {fmt(best['final_mean'])}), trained in {fmt(best['wall_s_mean'], 4)} s per cell."
     )
     ours = best_of(table, "locfacmac")
     if ours is not None and said:

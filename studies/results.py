@@ -4,8 +4,10 @@ Per cell (``results.csv``):
 
 - ``final_return``: mean greedy return of ``final.pt`` over the study's evaluation
   episodes (fixed evaluation seed, so every cell faces the same start states);
-- ``best_return``: the same for ``best.pt``, the weights of the cell's best greedy test
-  during training (chosen on those tests, so optimistic; NaN for cells run before it);
+- ``absolute_return``: marl-eval's absolute metric, the study's headline: ``best.pt``, the
+  weights of the cell's best greedy test during training, re-evaluated on ten times the
+  evaluation episodes (``studies.cell_run.ABSOLUTE_FACTOR``), with its 95% interval and
+  its share of the reference; NaN for cells run before it;
 - ``auc``: the area under the greedy test-return curve of ``metrics.csv`` divided by its
   length in env steps, i.e. the curve's mean height (trapezoid rule);
 - ``steps_to_90``: the first logged env step at which the test return reached 90% of the
@@ -14,12 +16,14 @@ Per cell (``results.csv``):
 - ``wall_s`` (training), ``env_steps_per_s``, ``mixer_cost`` (sum over blocks of
   |N_kappa(J)|), ``largest_neighbourhood``, the blocks, the status and any error.
 
-Across seeds (``aggregates.csv``, one row per env and variant): mean final return and
-its 95% stratified-bootstrap interval, interquartile mean, median, mean ``best_return``,
-mean AUC and wall time.  ``comparisons.csv``: Loc-FACMAC's best variant against every other algorithm's
-best, as the improvement in percent and the probability of improvement.
-``marl_eval.json`` holds the same evaluations in marl-eval's raw-data layout
-(env -> task -> algorithm -> run -> step_k / absolute_metrics).
+Across seeds (``aggregates.csv``, one row per env and variant): for the absolute and the
+final return each, the mean and its 95% stratified-bootstrap interval, the interquartile
+mean and the median; mean AUC and wall time.  The :data:`HEADLINE` measure (absolute)
+picks each algorithm's best variant and carries ``comparisons.csv`` (Loc-FACMAC's best
+variant against every other algorithm's best, as the improvement in percent and the
+probability of improvement) and the claims.  ``marl_eval.json`` holds the same
+evaluations in marl-eval's raw-data layout (env -> task -> algorithm -> run -> step_k /
+absolute_metrics).
 """
 
 from __future__ import annotations
@@ -57,7 +61,10 @@ RESULT_COLUMNS = (
     "final_return_low",
     "final_return_high",
     "final_fraction_of_reference",
-    "best_return",
+    "absolute_return",
+    "absolute_return_low",
+    "absolute_return_high",
+    "absolute_fraction_of_reference",
     "best_test_return",
     "auc",
     "steps_to_90",
@@ -84,19 +91,22 @@ AGGREGATE_COLUMNS = (
     "n_blocks",
     "mixer_cost",
     "seeds",
-    "final_mean",
-    "final_ci_low",
-    "final_ci_high",
-    "final_iqm",
-    "final_median",
+    *(
+        f"{m}_{stat}"
+        for m in ("absolute", "final")
+        for stat in ("mean", "ci_low", "ci_high", "iqm", "median")
+    ),
+    "absolute_fraction_mean",
     "final_fraction_mean",
-    "best_mean",
     "auc_mean",
     "steps_to_90_median",
     "wall_s_to_50_reference_median",
     "wall_s_to_90_reference_median",
     "wall_s_mean",
 )
+
+# the measure that picks each algorithm's best variant and carries comparisons and claims
+HEADLINE = "absolute"
 
 COMPARISON_COLUMNS = (
     "env",
@@ -150,9 +160,15 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
                 "final_return": result.get("final_return", float("nan")) if done else float("nan"),
                 "final_return_low": result.get("final_return_low", float("nan")),
                 "final_return_high": result.get("final_return_high", float("nan")),
-                "final_fraction_of_reference": fraction(result) if done else float("nan"),
-                # studies run before cells kept best.pt have no best_return
-                "best_return": result.get("best_return", float("nan")) if done else float("nan"),
+                "final_fraction_of_reference": fraction(result, "final") if done else float("nan"),
+                # studies run before the absolute metric have none
+                **{
+                    f"absolute_return{end}": result.get(f"absolute_return{end}", float("nan"))
+                    if done
+                    else float("nan")
+                    for end in ("", "_low", "_high")
+                },
+                "absolute_fraction_of_reference": fraction(result, "absolute") if done else float("nan"),
                 **{
                     f"wall_s_to_{pct}_reference": wall_to_reference(out / cell.path, pct / 100)
                     for pct in (50, 90)
@@ -180,9 +196,10 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
     return rows
 
 
-def fraction(result: dict[str, Any]) -> float:
+def fraction(result: dict[str, Any], measure: str) -> float:
     reference = result.get("reference")
-    return result["final_return"] / reference if reference else float("nan")
+    value = result.get(f"{measure}_return", float("nan"))
+    return value / reference if reference else float("nan")
 
 
 def wall_to_reference(cell_dir: Path, share: float) -> float:
@@ -194,14 +211,31 @@ def wall_to_reference(cell_dir: Path, share: float) -> float:
     return float("nan")
 
 
-def final_scores(rows: list[dict[str, Any]], env: str, variant: str) -> np.ndarray:
+def scores(rows: list[dict[str, Any]], env: str, variant: str, measure: str = HEADLINE) -> np.ndarray:
+    """The finished seeds' ``measure`` ("absolute" or "final") return of ``variant`` on ``env``."""
     return np.array(
         [
-            r["final_return"]
+            r[f"{measure}_return"]
             for r in rows
             if r["env"] == env and r["variant"] == variant and r["status"] == "done"
         ]
     )
+
+
+def summary(prefix: str, values: np.ndarray) -> dict[str, float]:
+    """Mean, its 95% stratified-bootstrap interval, IQM and median of ``values``, named
+    ``{prefix}_mean`` and so on (NaN where there are none)."""
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return {f"{prefix}_{stat}": float("nan") for stat in ("mean", "ci_low", "ci_high", "iqm", "median")}
+    low, high = stratified_bootstrap([values], np.mean)
+    return {
+        f"{prefix}_mean": float(np.mean(values)),
+        f"{prefix}_ci_low": low,
+        f"{prefix}_ci_high": high,
+        f"{prefix}_iqm": iqm(values),
+        f"{prefix}_median": float(np.median(values)),
+    }
 
 
 def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -212,8 +246,6 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     table = []
     for (env, variant), first in seen.items():
         mine = [r for r in rows if r["env"] == env and r["variant"] == variant and r["status"] == "done"]
-        scores = np.array([r["final_return"] for r in mine])
-        low, high = stratified_bootstrap([scores], np.mean) if len(scores) else (float("nan"), float("nan"))
         table.append(
             {
                 "env": env,
@@ -224,14 +256,11 @@ def aggregate(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "setting": first["setting"],
                 "n_blocks": first["n_blocks"],
                 "mixer_cost": first["mixer_cost"],
-                "seeds": len(scores),
-                "final_mean": float(np.mean(scores)) if len(scores) else float("nan"),
-                "final_ci_low": low,
-                "final_ci_high": high,
-                "final_iqm": iqm(scores) if len(scores) else float("nan"),
-                "final_median": float(np.median(scores)) if len(scores) else float("nan"),
+                "seeds": len(mine),
+                **summary("absolute", scores(rows, env, variant, "absolute")),
+                **summary("final", scores(rows, env, variant, "final")),
+                "absolute_fraction_mean": nanmean([r["absolute_fraction_of_reference"] for r in mine]),
                 "final_fraction_mean": nanmean([r["final_fraction_of_reference"] for r in mine]),
-                "best_mean": nanmean([r["best_return"] for r in mine]),
                 **{
                     f"wall_s_to_{pct}_reference_median": nanmedian(
                         [r[f"wall_s_to_{pct}_reference"] for r in mine]
@@ -260,15 +289,15 @@ def nanmedian(values: list[float]) -> float:
 
 
 def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:
-    """``alg``'s variant with the highest mean final return (its best partition and kappa)."""
-    rows = [r for r in table if r["alg"] == alg and r["seeds"]]
-    return max(rows, key=lambda r: r["final_mean"]) if rows else None
+    """``alg``'s variant with the highest mean headline return (its best partition and kappa)."""
+    rows = [r for r in table if r["alg"] == alg and r["seeds"] and np.isfinite(r[f"{HEADLINE}_mean"])]
+    return max(rows, key=lambda r: r[f"{HEADLINE}_mean"]) if rows else None
 
 
 def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> list[dict[str, Any]]:
     """Loc-FACMAC's best variant on ``env`` against every other algorithm's best variant:
-    the improvement of the mean final return in percent (the paper's headline measure) and
-    the probability of improvement over seeds."""
+    the improvement of the mean headline return in percent (the paper's headline measure
+    was the final return) and the probability of improvement over seeds."""
     table = [t for t in table if t["env"] == env]
     ours = best_of(table, "locfacmac")
     if ours is None:
@@ -277,15 +306,17 @@ def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: st
     for alg in dict.fromkeys(t["alg"] for t in table):
         base = best_of(table, alg) if alg != "locfacmac" else None
         if base is not None:
-            mine, theirs = final_scores(rows, env, ours["variant"]), final_scores(rows, env, base["variant"])
+            mine, theirs = scores(rows, env, ours["variant"]), scores(rows, env, base["variant"])
             found.append(
                 {
                     "env": env,
                     "variant": ours["variant"],
                     "baseline": base["variant"],
-                    "mean": ours["final_mean"],
-                    "baseline_mean": base["final_mean"],
-                    "improvement_percent": improvement_percent(ours["final_mean"], base["final_mean"]),
+                    "mean": ours[f"{HEADLINE}_mean"],
+                    "baseline_mean": base[f"{HEADLINE}_mean"],
+                    "improvement_percent": improvement_percent(
+                        ours[f"{HEADLINE}_mean"], base[f"{HEADLINE}_mean"]
+                    ),
                     "probability_of_improvement": probability_of_improvement([mine], [theirs]),
                     **dict(
                         zip(
@@ -308,8 +339,8 @@ def fmt(value: float, digits: int = 3) -> str:
 def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The evaluations in marl-eval's raw-data layout.  Each logged test is a ``step_k``
     (its ``return`` list holds the mean of that test's greedy episodes, as metrics.csv
-    keeps no per-episode values); ``absolute_metrics.return`` lists the final evaluation's
-    per-episode returns."""
+    keeps no per-episode values); ``absolute_metrics.return`` lists the absolute
+    evaluation's per-episode returns (``best.pt`` on ten times the evaluation episodes)."""
     data: dict[str, Any] = {}
     for cell, row in zip(cells, rows):
         if row["status"] != "done":
@@ -320,7 +351,7 @@ def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[
             f"step_{k}": {"step_count": int(tk), "return": [float(yk)]}
             for k, (tk, yk) in enumerate(zip(t, y))
         }
-        run["absolute_metrics"] = {"return": result.get("final_returns", [])}
+        run["absolute_metrics"] = {"return": result.get("absolute_returns", [])}
         task = data.setdefault(cell.config.env, {}).setdefault(cell.env, {})
         task.setdefault(cell.variant, {})[f"seed_{cell.seed}"] = run
     return data

@@ -1,11 +1,14 @@
 """Learning: short runs on small tasks must reach a return, not just run.  Each test
-trains for well under 2 minutes on 2 cores, with the default (tuned) profile.
+trains for well under 2 minutes on 2 cores.
 
-On the 2 x 2 hallway the learning issue's goal is 95% of the maximum return of 2 within
-50k steps, and this test asserts 90% (BENCHMARKS.md, "Learning"): Loc-FACMAC at the
-tuned defaults reached 2.0 on 4 of 5 seeds, first at 15-30k steps (seed 1, the one
-tested here, at 17.5k); seed 3 stayed at 1.5.  QMIX is held to what it reaches
-reliably, well above the random policy's return.
+The 2 x 2 hallway runs the hallway's tuned profile (``profile=tuned``): the default recipe
+does not learn it yet (0.82 of 2, "everyone walks", on 5 of 5 seeds within 50k steps;
+BENCHMARKS.md, "Learning out of the box").  There the learning issue's goal was 95% of
+the maximum return of 2 within 50k steps, and this test asserts 90% (BENCHMARKS.md,
+"Learning"): Loc-FACMAC at the tuned profile reached 2.0 on 4 of 5 seeds, first at
+15-30k steps (seed 1, the one tested here, at 17.5k); seed 3 stayed at 1.5.  QMIX is
+held to what it reaches reliably, well above the random policy's return.  The carts run
+the recipe, with no setting of their own.
 """
 
 from locfacmac.envs import make_env
@@ -23,7 +26,15 @@ def random_return(name, **env_args):
 
 def test_locfacmac_reaches_90_percent_of_the_small_hallways_maximum(tmp_path):
     config = resolve_train_config(
-        dict(env="hallway", env_args=HALLWAY, alg="locfacmac", steps=20_000, seed=1, log_interval=2_500)
+        dict(
+            env="hallway",
+            env_args=HALLWAY,
+            alg="locfacmac",
+            profile="tuned",
+            steps=20_000,
+            seed=1,
+            log_interval=2_500,
+        )
     )
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "best.pt", episodes=200, seed=3).mean
@@ -36,6 +47,7 @@ def test_qmix_learns_the_small_hallway_well_beyond_random(tmp_path):
             env="hallway",
             env_args=HALLWAY,
             alg="qmix",
+            profile="tuned",
             steps=12_000,
             num_envs=4,
             batch_size=32,
@@ -51,18 +63,15 @@ def test_qmix_learns_the_small_hallway_well_beyond_random(tmp_path):
     assert reached >= 0.6, f"qmix reached a greedy return of {reached:.3f} (random {baseline:.3f})"
 
 
-def test_two_cart_poles_triple_the_random_return(tmp_path):
+def test_two_cart_poles_at_the_recipe_triple_the_random_return(tmp_path):
     config = resolve_train_config(
         dict(
             env="multi_cartpole",
             env_args={"n_agents": 2},
             alg="locfacmac",
-            steps=80_000,
-            num_envs=8,
-            batch_size=32,
-            updates_per_iteration=4,
-            log_interval=20_000,
-            checkpoint_interval=80_000,
+            steps=30_000,
+            log_interval=10_000,
+            checkpoint_interval=30_000,
         )
     )
     train(config, tmp_path, show_progress=False)

@@ -1,9 +1,10 @@
-"""The two profiles of training defaults: ``tuned`` (the default) and ``paper`` (the paper's table)."""
+"""The three profiles of training defaults: ``recipe`` (the default, one for every env),
+``tuned`` (the per-env profiles before it) and ``paper`` (the paper's table)."""
 
 import pytest
 
 from groundwork.errors import InvalidInput
-from locfacmac.train_config import TUNED_DEFAULTS, resolve_train_config, train_config_from_dict
+from locfacmac.train_config import RECIPE, TUNED_DEFAULTS, resolve_train_config, train_config_from_dict
 
 
 def test_the_paper_profile_is_the_papers_table():
@@ -21,14 +22,13 @@ def test_the_paper_profile_is_the_papers_table():
 @pytest.mark.parametrize(
     ("alg", "monotonic"), [("locfacmac", False), ("facmac", False), ("lomaq", True), ("qmix", True)]
 )
-def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices(alg, monotonic):
-    tuned = resolve_train_config({"env": "hallway", "alg": alg})
-    assert tuned.profile == "tuned"
+def test_the_tuned_profile_keeps_the_learners_and_envs_own_choices(alg, monotonic):
+    tuned = resolve_train_config({"env": "hallway", "alg": alg, "profile": "tuned"})
     for key, value in TUNED_DEFAULTS.items():
         assert getattr(tuned, key) == value, key
     assert tuned.monotonic_mixer is monotonic
     assert (tuned.critic_lr, tuned.agent_net) == (0.0005, "gru"), "the env's paper column stays beneath"
-    robots = resolve_train_config({"env": "bcn", "alg": alg})
+    robots = resolve_train_config({"env": "bcn", "alg": alg, "profile": "tuned"})
     assert (robots.agent_net, robots.chunk_len, robots.batch_size, robots.updates_per_iteration) == (
         "mlp",
         10,
@@ -36,7 +36,7 @@ def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices
         16,
     )
     assert robots.monotonic_mixer and robots.critic_lr == 0.003 and robots.kappa == 1
-    cartpole = resolve_train_config({"env": "multi_cartpole", "alg": alg})
+    cartpole = resolve_train_config({"env": "multi_cartpole", "alg": alg, "profile": "tuned"})
     assert (cartpole.agent_net, cartpole.chunk_len, cartpole.batch_size, cartpole.time_input) == (
         "mlp",
         16,
@@ -46,12 +46,12 @@ def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices
     assert cartpole.monotonic_mixer and cartpole.critic_lr == 0.008
     if alg == "locfacmac":  # continuous forces: the same tuning
         forces = resolve_train_config(
-            {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg}
+            {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg, "profile": "tuned"}
         )
         assert (forces.batch_size, forces.updates_per_iteration, forces.chunk_len) == (64, 32, 16)
         # the deterministic learner's own choice, where the env makes none
         assert resolve_train_config(
-            {"env": "bcn", "env_args": {"actions": "continuous"}, "alg": alg}
+            {"env": "bcn", "env_args": {"actions": "continuous"}, "alg": alg, "profile": "tuned"}
         ).monotonic_mixer
         paper = resolve_train_config(
             {"env": "multi_cartpole", "env_args": {"actions": "continuous"}, "alg": alg, "profile": "paper"}
@@ -59,15 +59,43 @@ def test_the_tuned_profile_is_the_default_with_the_learners_and_envs_own_choices
         assert (paper.batch_size, paper.updates_per_iteration) == (128, 1)
 
 
-def test_the_users_settings_beat_both_profiles_and_env_tuning():
-    assert resolve_train_config({"env": "hallway"}).epsilon_anneal_steps == 10_000
+ENVS = [
+    ("hallway", {}),
+    ("multi_cartpole", {}),
+    ("bcn", {}),
+    ("vmas/navigation", {"n_agents": 3}),
+    ("pettingzoo/mpe2.simple_spread_v4", {"N": 3, "local_ratio": 0.5}),
+]
+# the value learners need discrete actions, so continuous ones go with the actor-critics only
+CASES = [(env, args, alg) for env, args in ENVS for alg in ("locfacmac", "facmac", "lomaq", "qmix")] + [
+    (env, {"actions": "continuous"}, alg)
+    for env in ("multi_cartpole", "bcn")
+    for alg in ("locfacmac", "facmac")
+]
+
+
+@pytest.mark.parametrize(("env", "env_args", "alg"), CASES)
+def test_the_recipe_is_the_default_and_the_same_for_every_env_and_learner(env, env_args, alg):
+    config = resolve_train_config({"env": env, "env_args": env_args, "alg": alg})
+    assert config.profile == "recipe"
+    for key, value in RECIPE.items():
+        assert getattr(config, key) == value, key
+    assert config.updates_per_kstep == 40 and config.updates_per_iteration == 1
+
+
+def test_the_users_settings_beat_every_profile():
+    assert resolve_train_config({"env": "hallway", "profile": "tuned"}).epsilon_anneal_steps == 10_000
+    assert resolve_train_config({"env": "hallway"}).epsilon_anneal_steps == 30_000
     config = resolve_train_config({"env": "hallway", "batch_size": 12, "epsilon_anneal_steps": 7})
     assert (config.batch_size, config.epsilon_anneal_steps) == (12, 7)
-    assert resolve_train_config({"env": "multi_cartpole", "time_input": "fraction"}).time_input == "fraction"
+    assert resolve_train_config({"env": "multi_cartpole", "time_input": "none"}).time_input == "none"
+    # updates per iteration given alone: the user's loop, not the recipe's replay ratio
+    own = resolve_train_config({"env": "hallway", "updates_per_iteration": 4})
+    assert (own.updates_per_iteration, own.updates_per_kstep) == (4, 0)
 
 
 def test_an_unknown_profile_is_refused_by_name():
-    with pytest.raises(InvalidInput, match="profile must be one of tuned, paper, got 'fast'"):
+    with pytest.raises(InvalidInput, match="profile must be one of recipe, tuned, paper, got 'fast'"):
         resolve_train_config({"env": "hallway", "profile": "fast"})
 
 

@@ -115,6 +115,7 @@ def test_each_learner_gets_only_the_fields_it_reads():
         "test_episodes": 2,
         "num_envs": 2,
         "buffer_episodes": 4,
+        "profile": "tuned",  # where the actor-critic's mixers are signed
     }
     for alg, kind, mixer in (("qmix", ValueConfig, "qmix"), ("locfacmac", ActorCriticConfig, "nonmonotonic")):
         run = build_run(resolve_train_config({**small, "alg": alg}))

@@ -58,17 +58,25 @@ def finished(tmp_path_factory):
     return out, summary
 
 
-def test_each_cell_evaluates_its_best_weights_on_the_final_weights_episodes(finished):
+def test_each_cell_reevaluates_its_best_weights_on_ten_times_the_episodes_as_the_headline(finished):
     out, _ = finished
     seed = study_from_mapping(TINY).evaluation.seed
     found = []
     for path in sorted(out.rglob("result.json")):
         result = json.loads(path.read_text())
-        assert result["best_return"] == evaluate(path.parent / "best.pt", 8, seed=seed).mean
+        absolute = evaluate(path.parent / "best.pt", 80, seed=seed)
+        assert result["absolute_of"] == "best.pt" and len(result["absolute_returns"]) == 80
+        assert result["absolute_return"] == absolute.mean
         assert result["final_return"] == evaluate(path.parent / "final.pt", 8, seed=seed).mean
-        found.append(result["best_return"])
+        found.append(result["absolute_return"])
     rows = list(csv.DictReader((out / "results.csv").open()))
-    assert len(found) == 2 and sorted(float(r["best_return"]) for r in rows) == pytest.approx(sorted(found))
+    assert len(found) == 2 and sorted(float(r["absolute_return"]) for r in rows) == pytest.approx(
+        sorted(found)
+    )
+    compared = list(csv.DictReader((out / "comparisons.csv").open()))
+    by_variant = {r["variant"]: float(r["absolute_return"]) for r in rows}  # one seed each
+    assert float(compared[0]["mean"]) == pytest.approx(by_variant[compared[0]["variant"]])
+    assert float(compared[0]["baseline_mean"]) == pytest.approx(by_variant[compared[0]["baseline"]])
 
 
 def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
@@ -103,7 +111,7 @@ def test_marl_eval_export_has_the_raw_data_layout(finished):
     run = data["hallway"]["h22"]["qmix"]["seed_0"]
     steps = [k for k in run if k.startswith("step_")]
     assert len(steps) >= 4 and all(set(run[k]) == {"step_count", "return"} for k in steps)
-    assert len(run["absolute_metrics"]["return"]) == TINY["evaluation"]["episodes"]
+    assert len(run["absolute_metrics"]["return"]) == 10 * TINY["evaluation"]["episodes"]
 
 
 def test_rerunning_a_finished_study_skips_every_cell(finished):

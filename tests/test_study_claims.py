@@ -4,7 +4,7 @@ from studies.claims import paper_claims
 from studies.results import aggregate
 
 
-def row(alg, partition, seed, final, n_blocks):
+def row(alg, partition, seed, final, n_blocks):  # final: the headline (absolute) return
     return {
         "env": "e",
         "alg": alg,
@@ -14,14 +14,15 @@ def row(alg, partition, seed, final, n_blocks):
         "setting": "default",
         "seed": seed,
         "status": "done",
-        "final_return": final,
+        "final_return": -final,  # reversed: the claims read the absolute metric, not the final return
+        "absolute_return": final,
         "n_blocks": n_blocks,
         "mixer_cost": 0,
         "auc": final,
         "steps_to_90": float("nan"),
         "wall_s": 1.0,
         "final_fraction_of_reference": float("nan"),
-        "best_return": float("nan"),
+        "absolute_fraction_of_reference": float("nan"),
         "wall_s_to_50_reference": float("nan"),
         "wall_s_to_90_reference": float("nan"),
     }

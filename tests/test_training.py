@@ -124,7 +124,7 @@ def test_train_writes_config_metrics_checkpoint_and_final(tmp_path, capsys):
     import yaml
 
     config = yaml.safe_load(open(tmp_path / "run/config.yaml"))
-    assert config["partition"] == "groups" and config["batch_size"] == 8 and config["critic_lr"] == 0.0005
+    assert config["partition"] == "groups" and config["batch_size"] == 8 and config["critic_lr"] == 0.003
     assert "wrote" in capsys.readouterr().out
 
 
@@ -316,6 +316,8 @@ def test_a_diverging_run_stops_with_exit_2_and_keeps_its_last_good_checkpoint(tm
             *QUICK,
             "--set",
             "checkpoint_interval=20",
+            "--set",
+            "learn_start_episodes=16",  # a checkpoint is written before the first update
             "--set",
             "critic_lr=1e30",
         ],
