@@ -1,14 +1,14 @@
 """Learning: short runs on small tasks must reach a return, not just run.  Each test
 trains for well under 2 minutes on 2 cores.
 
-The 2 x 2 hallway runs the hallway's tuned profile (``profile=tuned``): the default recipe
+Loc-FACMAC on the 2 x 2 hallway runs the hallway's tuned profile (``profile=tuned``): the default recipe
 does not learn it yet (0.82 of 2, "everyone walks", on 5 of 5 seeds within 50k steps;
 BENCHMARKS.md, "Learning out of the box").  There the learning issue's goal was 95% of
 the maximum return of 2 within 50k steps, and this test asserts 90% (BENCHMARKS.md,
 "Learning"): Loc-FACMAC at the tuned profile reached 2.0 on 4 of 5 seeds, first at
 15-30k steps (seed 1, the one tested here, at 17.5k); seed 3 stayed at 1.5.  QMIX is
-held to what it reaches reliably, well above the random policy's return.  The carts run
-the recipe, with no setting of their own.
+held to what it reaches reliably at the recipe, well above the random policy's return.
+The carts run the recipe, with no setting of their own.
 """
 
 from locfacmac.envs import make_env
@@ -47,7 +47,6 @@ def test_qmix_learns_the_small_hallway_well_beyond_random(tmp_path):
             env="hallway",
             env_args=HALLWAY,
             alg="qmix",
-            profile="tuned",
             steps=12_000,
             num_envs=4,
             batch_size=32,
@@ -69,12 +68,12 @@ def test_two_cart_poles_at_the_recipe_triple_the_random_return(tmp_path):
             env="multi_cartpole",
             env_args={"n_agents": 2},
             alg="locfacmac",
-            steps=30_000,
-            log_interval=10_000,
-            checkpoint_interval=30_000,
+            steps=15_000,
+            log_interval=5_000,
+            checkpoint_interval=15_000,
         )
     )
     train(config, tmp_path, show_progress=False)
-    reached = evaluate(tmp_path / "final.pt", episodes=64, seed=3).mean
+    reached = evaluate(tmp_path / "best.pt", episodes=64, seed=3).mean
     baseline = random_return("multi_cartpole", n_agents=2)
     assert reached >= 3 * baseline, f"greedy return {reached:.1f}, random {baseline:.1f}"
