@@ -62,14 +62,14 @@ PROFILES = ("recipe", "tuned", "paper")
 # The recipe: how to learn, the same for every env and learner.  It is what the tuned
 # profiles of multi_cartpole and bcn had in common, with the replay ratio that did best of
 # three screens on VMAS navigation, a task nobody tuned (BENCHMARKS.md, "Learning out of
-# the box"): one
-# feed-forward net shared by the agents with their ids, the episode's progress as an input,
-# updates on 64 pieces of 16 steps at a fixed replay ratio of 40 per 1,000 env steps (short
-# early episodes get few updates; at 20 per 1,000 discrete navigation reached 0.18 per
-# agent at best in 100k steps, random play -0.44), a faster critic and exploration annealed over 30k steps.  Monotonic
-# critic mixers: signed ones left continuous bcn at random play.  An env's own
-# train_defaults still set what belongs to the task (its episode limit, its copies).
-# A user who sets updates_per_iteration alone gets that loop (updates_per_kstep 0).
+# the box"): one feed-forward net shared by the agents with their ids, the episode's
+# progress as an input, updates on 64 pieces of 16 steps at a fixed replay ratio of 40 per
+# 1,000 env steps (short early episodes get few updates; at 20 per 1,000 discrete
+# navigation reached 0.18 per agent at best in 100k steps, random play -0.44), a faster
+# critic and exploration annealed over 30k steps.  Monotonic critic mixers: signed ones
+# left continuous bcn at random play.  An env's own train_defaults still set what belongs
+# to the task (its episode limit, its copies).  A user who sets updates_per_iteration
+# alone gets that loop (updates_per_kstep 0).
 RECIPE: dict[str, Any] = {
     "agent_net": "mlp",
     "share_params": True,

@@ -81,6 +81,8 @@ RESULT_COLUMNS = (
 )
 # the columns that measure time, which differ between two runs of the same cells
 TIMING = ("wall_s_to_50_reference", "wall_s_to_90_reference", "wall_s", "env_steps_per_s")
+# what :func:`summary` gives of each measure across seeds
+STATS = ("mean", "ci_low", "ci_high", "iqm", "median")
 AGGREGATE_COLUMNS = (
     "env",
     "variant",
@@ -91,11 +93,7 @@ AGGREGATE_COLUMNS = (
     "n_blocks",
     "mixer_cost",
     "seeds",
-    *(
-        f"{m}_{stat}"
-        for m in ("absolute", "final")
-        for stat in ("mean", "ci_low", "ci_high", "iqm", "median")
-    ),
+    *(f"{m}_{stat}" for m in ("absolute", "final") for stat in STATS),
     "absolute_fraction_mean",
     "final_fraction_mean",
     "auc_mean",
@@ -227,7 +225,7 @@ def summary(prefix: str, values: np.ndarray) -> dict[str, float]:
     ``{prefix}_mean`` and so on (NaN where there are none)."""
     values = values[np.isfinite(values)]
     if not len(values):
-        return {f"{prefix}_{stat}": float("nan") for stat in ("mean", "ci_low", "ci_high", "iqm", "median")}
+        return {f"{prefix}_{stat}": float("nan") for stat in STATS}
     low, high = stratified_bootstrap([values], np.mean)
     return {
         f"{prefix}_mean": float(np.mean(values)),

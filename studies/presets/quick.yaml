@@ -16,8 +16,9 @@ partitions:
 algorithms: [locfacmac, facmac, qmix]
 seeds: [0, 1]
 steps: 20000
-# The hallway's tuned profile, not the recipe: on this hallway the recipe stayed at 0.4 of 2
-# within 50k steps, below "everyone walks" (BENCHMARKS.md, "Learning out of the box")
+# The hallway's tuned profile, not the recipe: on this hallway the recipe's best.pt stayed
+# at 0.82 of 2 ("everyone walks") on 5 of 5 seeds within 50k steps (BENCHMARKS.md,
+# "Learning out of the box")
 train: {profile: tuned, threads: 1, num_envs: 4, batch_size: 32, epsilon_anneal_steps: 5000, log_interval: 1000,
         test_episodes: 32, checkpoint_interval: 5000}
 evaluation: {episodes: 200}
