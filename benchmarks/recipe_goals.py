@@ -7,7 +7,8 @@ Runs go ``--parallel`` (2) at a time, one thread each.  For each run it prints t
 steps and the run's own wall time to the first greedy test (32 episodes) at the goal,
 the best and the last test, and the absolute return: ``best.pt`` re-evaluated on 320
 greedy episodes (seed 3) after the run.  A goal holds on a seed when a test reached it
-within the goal's steps.
+within the goal's steps.  ``--locfac-arg`` appends to every ``locfac train`` (a screen of
+one setting: ``--locfac-arg=--set --locfac-arg=target_update_rate=0.05``).
 """
 
 from __future__ import annotations
@@ -56,10 +57,10 @@ GOALS = {
 }
 
 
-def job(name: str, goal: Goal, seed: int, work: Path) -> Job:
+def job(name: str, goal: Goal, seed: int, work: Path, extra: list[str]) -> Job:
     folder = work / f"{name}-seed{seed}"
     argv = [sys.executable, "-m", "studies.cli", "train", *goal.args, "--steps", str(goal.steps)]
-    argv += ["--seed", str(seed), "--set", "threads=1", "--set", f"log_interval={goal.log_interval}"]
+    argv += ["--seed", str(seed), "--set", "threads=1", "--set", f"log_interval={goal.log_interval}", *extra]
     return Job(folder.name, (*argv, "--quiet", "--out", str(folder / "out")), folder)
 
 
@@ -87,10 +88,16 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--parallel", type=int, default=2)
     parser.add_argument("--out", type=Path, help="where the runs go (default: a temporary folder)")
+    parser.add_argument(
+        "--locfac-arg",
+        action="append",
+        default=[],
+        help="appended to every locfac train (--locfac-arg=--set ...)",
+    )
     args = parser.parse_args()
     work = args.out or Path(tempfile.mkdtemp(prefix="locfac-recipe-"))
     cases = [(name, seed) for name in args.goals for seed in args.seeds]
-    jobs = [job(name, GOALS[name], seed, work) for name, seed in cases]
+    jobs = [job(name, GOALS[name], seed, work, args.locfac_arg) for name, seed in cases]
     run_queue(jobs, args.parallel)
     for name in args.goals:
         held = sum(report(n, GOALS[n], s, j.folder) for (n, s), j in zip(cases, jobs) if n == name)
