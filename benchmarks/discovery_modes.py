@@ -20,7 +20,8 @@ import json
 import numpy as np
 from scipy.stats import spearmanr
 
-from depgraph.discovery import discover, discover_config
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
 from groundwork.settings import parse_pairs
 
 SMALL_HALLWAY = {"groups": [[0, 1], [2, 3]], "chain_length": 2, "episode_limit": 30}

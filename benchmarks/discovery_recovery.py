@@ -20,7 +20,8 @@ from collections import Counter
 
 import numpy as np
 
-from depgraph.discovery import discover, discover_config
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
 from depgraph.graph import recovery
 from depgraph.report import discovered_graph
 from groundwork.settings import parse_pairs

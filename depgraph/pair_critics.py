@@ -160,9 +160,14 @@ class ContinuousPairCritics(nn.Module):
         return influence(q.view(P, R, K, K))
 
 
-def pair_td_loss(chosen: Tensor, targets: Tensor) -> Tensor:
-    """Mean over pairs and rows of ``(y_ij - q_i^j(a_i, a_j))^2``: ``chosen, targets [P, R]``."""
-    return ((chosen - targets.detach()) ** 2).mean()
+def pair_td_loss(chosen: Tensor, targets: Tensor, weights: Tensor | None = None) -> Tensor:
+    """Mean over pairs and rows of ``(y_ij - q_i^j(a_i, a_j))^2``: ``chosen, targets [P, R]``;
+    with ``weights [P, R]`` each pair's mean is over its weighted rows (placebo critics
+    count only some), so every pair's gradient keeps the same scale."""
+    squared = (chosen - targets.detach()) ** 2
+    if weights is None:
+        return squared.mean()
+    return ((squared * weights).sum(1) / weights.sum(1).clamp(min=1)).mean()
 
 
 def influence(q: Tensor) -> Tensor:

@@ -11,7 +11,8 @@ import networkx as nx
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from depgraph.discovery import DiscoverConfig, Discovery
+from depgraph.discover_config import DiscoverConfig
+from depgraph.discovery import Discovery
 from depgraph.exports import write_exports, write_npy
 from depgraph.graph import Threshold, recovery, significant_pairs, symmetrise, threshold_graph
 from depgraph.significance import Evidence
@@ -104,7 +105,7 @@ def discovered_graph(
 
 NOTHING_FOUND = (
     "no dependency cleared the noise floor (Holm-corrected, family-wise rate {alpha}): within what "
-    "{states} sampled states can tell, no agent's action moves another's return"
+    "{scope} can tell, no agent's action moves another's return"
 )
 
 
@@ -116,25 +117,15 @@ def edge_evidence(graph: nx.Graph, xi: np.ndarray, evidence: Evidence) -> dict[t
         i, j = (u, v) if xi[u, v] >= xi[v, u] else (v, u)
         found[(u, v)] = {
             "floor": float(evidence.floor[i, j]),
-            "moved": float(evidence.moved[i, j]),
+            **{name: float(values[i, j]) for name, values in evidence.details.items()},
             "p_holm": float(evidence.p_adjusted[i, j]),
         }
     return found
 
 
-PAIR_COLUMNS = (
-    "i",
-    "j",
-    "xi",
-    "xi_relative",
-    "floor",
-    "se",
-    "moved",
-    "unmoved",
-    "p",
-    "p_holm",
-    "significant",
-)
+def pair_columns(evidence: Evidence) -> tuple[str, ...]:
+    """``pairs.csv``'s columns: the pair, xi, its floor, the mode's own figures, the test."""
+    return ("i", "j", "xi", "xi_relative", "floor", *evidence.details, "p", "p_holm", "significant")
 
 
 def evidence_rows(xi: np.ndarray, evidence: Evidence, alpha: float) -> list[dict[str, Any]]:
@@ -149,9 +140,7 @@ def evidence_rows(xi: np.ndarray, evidence: Evidence, alpha: float) -> list[dict
             "xi": float(xi[i, j]),
             "xi_relative": float(relative[i, j]),
             "floor": float(evidence.floor[i, j]),
-            "se": float(evidence.se[i, j]),
-            "moved": float(evidence.moved[i, j]),
-            "unmoved": float(evidence.unmoved[i, j]),
+            **{name: float(values[i, j]) for name, values in evidence.details.items()},
             "p": float(evidence.p[i, j]),
             "p_holm": float(evidence.p_adjusted[i, j]),
             "significant": bool(significant[i, j]),
@@ -175,7 +164,7 @@ def write_discovery(
     significant = evidence.significant(config.alpha) if evidence is not None else None
     pairs = evidence_rows(found.raw, evidence, config.alpha) if evidence is not None else []
     if evidence is not None:
-        write_text(out / "pairs.csv", csv_text(pairs, PAIR_COLUMNS))
+        write_text(out / "pairs.csv", csv_text(pairs, pair_columns(evidence)))
     scaled = ""
     if config.normalise != "none":
         write_npy(out / "xi_raw.npy", found.raw)
@@ -203,19 +192,18 @@ def write_discovery(
     }
     if evidence is not None:
         summary["significance"] = {
-            "test": "one-sided sign test over all worlds: a_j's change of i's return against a repeated "
-            "copy's (the env's own noise); Holm over all pairs",
+            "test": evidence.test,
             "alpha": config.alpha,
-            "states": evidence.states,
+            "scope": evidence.scope,
             "significant_pairs": int(significant.sum()),
             "pairs": pairs,
         }
         if not graph.number_of_edges():
-            summary["note"] = NOTHING_FOUND.format(alpha=config.alpha, states=evidence.states)
+            summary["note"] = NOTHING_FOUND.format(alpha=config.alpha, scope=evidence.scope)
     else:
         summary["significance_note"] = (
-            f"{config.mode} mode measures no noise floor yet: the edges are Otsu's cut alone, "
-            "with no significance (--mode rollout measures one)"
+            f"the noise floor was turned off (critic_floor false): the edges are the {config.threshold} "
+            "cut alone, with no significance"
         )
     if truth is None:
         summary["recovery_note"] = NO_TRUTH.format(env=config.env)

@@ -1,5 +1,6 @@
 """Whether each xi_ij is more than noise: a noise floor per pair, a test of agent j's
 effect on agent i against it, and Holm's correction for the N(N-1) tests made at once.
+Each mode measures its floor in its own way; both give an :class:`Evidence`.
 
 Rollout mode (``depgraph.rollouts``) runs every world of a sampled state in copies that
 differ only in a_j, all else shared (common random numbers), plus one more copy that
@@ -25,6 +26,19 @@ Holm's step-down correction keeps the chance of any false edge among all pairs a
 ``floor`` is the xi that the env's own noise alone would give (its variance from the
 placebo, through xi's estimator); ``relative`` puts xi on a scale that compares across
 envs: xi_ij over the variance of agent i's return in the same rollouts.
+
+The critic modes (``depgraph.critic_mode``) train placebo critics beside the pair
+critics: the same network, data, targets and updates, for agent i and a ghost of an
+agent j, j as it was in another episode of the same replay batch.  The ghost's history
+and actions hang together as a real j's do, so its critic picks up the fitting noise a
+pair critic of a j that does not affect i would, yet nothing it does reaches i: its xi
+is what noise gives.  A few placebos per agent (``placebos_per_agent``, 2: the ghosts of
+the next agents after i) are pooled (:func:`placebo_evidence`): log xi of row i's
+placebos scatter about a level of their own (agents' values move on different scales)
+with a spread common to all rows; a pair is tested by how far its log xi stands above
+its row's placebo level in units of that spread (Student's t, the spread estimated from
+the placebos alone), Holm over the pairs.  N(N-1) placebos, one per pair, would double
+the critics' work; 2N give the test what it needs at 1 + 2 / (N - 1) of it.
 """
 
 from __future__ import annotations
@@ -85,19 +99,20 @@ class PairSums:
 
 @dataclass(frozen=True)
 class Evidence:
-    """Per ordered pair ``[N, N]`` (zero diagonal): the noise floor, xi's standard error
-    over states, the share of worlds in which a_j moved i's return by more than the noise
-    did (``moved``) and by less (``unmoved``), the sign test's p-value and its Holm
-    adjustment; per agent, the variance of its return in the same rollouts."""
+    """Per ordered pair ``[N, N]`` (zero diagonal): the noise floor, the test's p-value and
+    its Holm adjustment, and the mode's own figures (``details``: rollout mode's standard
+    error ``se`` over states and the shares of worlds in which a_j moved i's return by more
+    than the noise did, ``moved``, and by less, ``unmoved``; the critic modes' ``z``); per
+    agent, the variance of its return in the same data.  ``test`` says how p was computed
+    and ``scope`` what it saw, for the files discovery writes."""
 
     floor: np.ndarray
-    se: np.ndarray
-    moved: np.ndarray
-    unmoved: np.ndarray
     p: np.ndarray
     p_adjusted: np.ndarray
     return_var: np.ndarray
-    states: int
+    details: dict[str, np.ndarray]
+    test: str
+    scope: str
 
     def significant(self, alpha: float = ALPHA) -> np.ndarray:
         """``[N, N]`` bool: the pairs whose xi clears its floor at family-wise rate ``alpha``."""
@@ -130,13 +145,62 @@ def evidence_from(sums: PairSums, states: int) -> Evidence:
     return_var = sums.g2 / n - (sums.g / n) ** 2 if n else np.zeros(sums.n_agents)
     return Evidence(
         floor=zero_diagonal(sums.floor / worlds),
-        se=zero_diagonal(np.sqrt(var_x / S)),
-        moved=zero_diagonal(sums.above / worlds),
-        unmoved=zero_diagonal(sums.below / worlds),
         p=p,
         p_adjusted=holm(p),
         return_var=np.maximum(return_var, 0.0),
-        states=states,
+        details={
+            "se": zero_diagonal(np.sqrt(var_x / S)),
+            "moved": zero_diagonal(sums.above / worlds),
+            "unmoved": zero_diagonal(sums.below / worlds),
+        },
+        test=ROLLOUT_TEST,
+        scope=f"{states} sampled states",
+    )
+
+
+ROLLOUT_TEST = (
+    "count and sign tests over all worlds: a_j's change of i's return against a repeated copy's "
+    "(the env's own noise); Holm over all pairs"
+)
+PLACEBO_TEST = (
+    "one-sided t test of log xi_ij against the level of row i's placebo critics (agent i with an agent "
+    "of another episode), their spread pooled over rows; Holm over all pairs"
+)
+
+
+def placebo_evidence(
+    xi: np.ndarray, rows: np.ndarray, placebo: np.ndarray, return_var: np.ndarray, scope: str
+) -> Evidence:
+    """The critic modes' test (see the module docstring): ``xi [N, N]`` against the placebo
+    critics' xi ``placebo [M]``, each of agent ``rows [M]``'s values.  A row's level is the
+    mean log xi of its placebos where every row has at least two, else one level is
+    pooled over all of them (two agents have one placebo each); ``floor`` is the level."""
+    N = xi.shape[0]
+    off = ~np.eye(N, dtype=bool)
+    tiny = 1e-12 * max(float(xi[off].max(initial=0.0)), float(placebo.max(initial=0.0)), 1e-30)
+    log_xi, log_null = np.log(xi + tiny), np.log(placebo + tiny)
+    counts = np.bincount(rows, minlength=N)
+    M = len(placebo)
+    if counts.min() >= 2:  # a level per row: agents' values move on scales of their own
+        level = np.bincount(rows, weights=log_null, minlength=N) / counts
+        dof, per_row = M - N, counts
+    else:
+        level, dof, per_row = np.full(N, log_null.mean() if M else 0.0), M - 1, np.full(N, max(M, 1))
+    spread = np.sqrt(((log_null - level[rows]) ** 2).sum() / dof) if dof > 0 else 0.0
+    if spread > 0:
+        z = (log_xi - level[:, None]) / (spread * np.sqrt(1 + 1 / per_row[:, None]))
+        p = scipy.stats.t.sf(z, dof)
+    else:  # too few placebos, or every placebo alike: nothing to test against
+        z, p = np.zeros_like(xi), np.ones_like(xi)
+    p = np.where(off, p, 1.0)
+    return Evidence(
+        floor=zero_diagonal(np.where(off, np.exp(level)[:, None] - tiny, 0.0)),
+        p=p,
+        p_adjusted=holm(p),
+        return_var=np.maximum(return_var, 0.0),
+        details={"z": zero_diagonal(z)},
+        test=PLACEBO_TEST,
+        scope=scope,
     )
 
 

@@ -314,7 +314,8 @@ def run_train(args: argparse.Namespace) -> None:
 
 
 def run_discover(args: argparse.Namespace) -> None:
-    from depgraph.discovery import discover, discover_config
+    from depgraph.discover_config import discover_config
+    from depgraph.discovery import discover
     from depgraph.graph import SYMMETRISE_RULES, Threshold
     from depgraph.report import recovery_line, write_discovery
     from locfacmac.envs import make_env

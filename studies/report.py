@@ -214,8 +214,9 @@ def env_section(
         found = json.loads((discovery / "discovery.json").read_text())
         r = found["recovery"]
         against = (
-            f"Against the env's true graph: precision {r['precision']:.2f}, recall {r['recall']:.2f}, "
-            f"f1 {r['f1']:.2f}, ROC AUC of xi {r['roc_auc']:.2f}."
+            # a figure is none (null in the json) where it divides by nothing: no edge found, or none true
+            f"Against the env's true graph: precision {fmt(r['precision'], 2)}, recall {fmt(r['recall'], 2)}, "
+            f"f1 {fmt(r['f1'], 2)}, ROC AUC of xi {fmt(r['roc_auc'], 2)}."
             if r is not None
             else f"Recovery: {found['recovery_note']}."
         )

@@ -23,7 +23,7 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-from depgraph.discovery import DiscoverConfig, check_action_play, discover_config
+from depgraph.discover_config import DiscoverConfig, check_action_play, discover_config
 from groundwork.configs import config_from_overrides, positive_int
 from groundwork.errors import InvalidInput
 from groundwork.settings import read_yaml_mapping

@@ -5,7 +5,8 @@ import math
 import pytest
 import torch
 
-from depgraph.discovery import discover, discover_config
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
 from depgraph.graph import recovery
 from depgraph.pair_critics import ContinuousPairCritics, ordered_pairs, pair_td_loss
 from depgraph.report import discovered_graph

@@ -10,7 +10,8 @@ buffer, every learner's update, evaluation and both discovery modes on the CPU u
 import pytest
 import torch
 
-from depgraph.discovery import discover, discover_config
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
 from locfacmac.acting import AgentActor
 from locfacmac.buffer import collect_episodes
 from locfacmac.train_config import resolve_train_config

@@ -56,7 +56,7 @@ def test_small_hallway_xi_is_larger_within_groups_and_the_default_threshold_find
 
 
 def test_discovery_defaults_come_from_the_env_beneath_what_the_caller_gives():
-    from depgraph.discovery import discover_config
+    from depgraph.discover_config import discover_config
 
     hallway = discover_config({"env": "hallway"})
     assert (hallway.steps, hallway.num_envs, hallway.normalise, hallway.reward_reserve) == (
@@ -108,6 +108,8 @@ def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tm
         (["--set", "lr=-1"], "discover: lr must be a positive number, got -1"),
         (["--set", "normalise=column"], "discover: normalise must be one of none, row, got 'column'"),
         (["--set", "reward_reserve=1"], "discover: reward_reserve must be a share in [0, 1), got 1"),
+        (["--set", "critic_floor=2"], "discover: critic_floor must be true or false, got 2"),
+        (["--set", "batch_size=1"], "discover: critic_floor needs batch_size of at least 2"),
     ],
 )
 def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, message):
@@ -119,7 +121,8 @@ def test_bad_discovery_settings_fail_before_any_work(tmp_path, capsys, extra, me
 
 
 def test_sequential_mode_trains_one_critic_per_pair_and_fills_xi():
-    from depgraph.discovery import discover, discover_config
+    from depgraph.discover_config import discover_config
+    from depgraph.discovery import discover
 
     config = discover_config(
         {

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from depgraph.discovery import discover, discover_config
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
 from depgraph.rollouts import influence_of, rollout_steps
 from locfacmac.envs import make_env
 from studies.cli import main

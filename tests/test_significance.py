@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-from depgraph.discovery import discover, discover_config
-from depgraph.significance import PairSums, evidence_from, holm
+from depgraph.discover_config import discover_config
+from depgraph.discovery import discover
+from depgraph.significance import PairSums, evidence_from, holm, placebo_evidence
 from studies.cli import main
 
 
@@ -25,8 +26,58 @@ def test_the_sign_test_holds_against_an_envs_own_noise_and_finds_a_true_effect()
     sums.add_tests(2, base, changed, repeated, A=2, repeats=2)  # j = 2
     evidence = evidence_from(sums, S)
     assert evidence.p[0, 2] > 0.01 and not evidence.significant()[0, 2]  # noise against noise
-    assert evidence.significant()[1, 2] and evidence.moved[1, 2] > 0.6
+    assert evidence.significant()[1, 2] and evidence.details["moved"][1, 2] > 0.6
     assert evidence.floor[0, 2] == pytest.approx(0.5 * 0.01 / 2, rel=0.15)  # (A-1)/A x sigma^2 / repeats
+
+
+def off_diagonal(matrix):
+    """One placebo per pair: the agent of each and its xi."""
+    rows, cols = np.nonzero(~np.eye(len(matrix), dtype=bool))
+    return rows, matrix[rows, cols]
+
+
+def test_the_placebo_test_finds_the_pair_far_above_its_rows_placebos_and_only_it():
+    rng = np.random.default_rng(1)  # under this null the family-wise rate came out 0.05 over seeds 0-199
+    N = 6
+    scale = np.array([1.0, 10.0, 0.01, 1.0, 1.0, 100.0])[:, None]  # each agent's values on a scale of its own
+    placebo = scale * np.exp(0.4 * rng.standard_normal((N, N)))
+    xi = scale * np.exp(0.4 * rng.standard_normal((N, N)))  # drawn as the placebos are: no effect
+    xi[2, 3] *= 30  # one real effect, on the quietest agent's row
+    np.fill_diagonal(xi, 0)
+    evidence = placebo_evidence(xi, *off_diagonal(placebo), np.ones(N), "a test")
+    assert np.argwhere(evidence.significant()).tolist() == [[2, 3]]
+    row = np.delete(placebo[2], 2)
+    assert evidence.details["z"][2, 3] > 5 and evidence.floor[2, 3] == pytest.approx(
+        np.exp(np.log(row).mean())
+    )
+    # a row's level is its own: the same 30x on the loudest row is found there too
+    xi[5, 0] *= 30
+    assert placebo_evidence(xi, *off_diagonal(placebo), np.ones(N), "a test").significant()[5, 0]
+    # two placebos per agent, as batched discovery trains by default, still find both
+    rows = np.repeat(np.arange(N), 2)
+    two = placebo_evidence(xi, rows, placebo[rows, (rows + 1 + np.tile([0, 1], N)) % N], np.ones(N), "x")
+    assert np.argwhere(two.significant()).tolist() == [[2, 3], [5, 0]]
+
+
+def test_two_agents_pool_their_two_placebos_and_equal_placebos_leave_nothing_to_test():
+    rows, placebo = np.array([0, 1]), np.array([1.0, 1.1])
+    like = placebo_evidence(np.array([[0, 1.2], [1.0, 0]]), rows, placebo, np.ones(2), "x")
+    assert np.isfinite(like.p).all() and not like.significant().any()
+    far = placebo_evidence(np.array([[0, 1000.0], [1.0, 0]]), rows, placebo, np.ones(2), "x")
+    assert far.significant().tolist() == [[False, True], [False, False]]  # one degree of freedom, still
+    flat = placebo_evidence(np.full((3, 3), 2.0), *off_diagonal(np.full((3, 3), 1.0)), np.ones(3), "x")
+    assert (flat.p == 1).all() and not flat.significant().any()
+
+
+def test_each_episodes_ghosts_come_from_another_episode_at_least_as_long_but_the_longest():
+    from depgraph.critic_mode import partners
+
+    lengths = torch.tensor([5, 9, 2, 9, 7, 1])
+    mask = (torch.arange(10)[None, :] < lengths[:, None]).float()
+    other = partners(mask)
+    assert (other != torch.arange(6)).all() and len(set(other.tolist())) >= 5
+    longest = int(torch.argmax(lengths))
+    assert all(lengths[other[b]] >= lengths[b] for b in range(6) if b != longest)
 
 
 def test_holm_adjusts_the_smallest_p_by_the_number_of_tests_and_keeps_the_order():
@@ -68,6 +119,18 @@ def test_carts_without_springs_give_no_edges_and_say_so(tmp_path, capsys, seed):
     main(["partition", "--from", str(out), "--top", "2", "--out", str(tmp_path / "parts")])
     parts = json.loads((tmp_path / "parts" / "partitions.json").read_text())
     assert {len(c["blocks"]) for c in parts["candidates"]} <= {1, 4}
+
+
+def test_critic_mode_on_carts_without_springs_gives_no_edges_against_its_placebo_critics(tmp_path, capsys):
+    out = tmp_path / "null"
+    args = ["--env", "multi_cartpole", "--env-arg", "n_agents=3", "--env-arg", "spring_k=0"]
+    main(["discover", *args, "--steps", "12000", "--quiet", "--out", str(out)])
+    summary = json.loads((out / "discovery.json").read_text())
+    assert summary["edges"] == [] and summary["significance"]["significant_pairs"] == 0
+    assert "placebo" in summary["significance"]["test"] and "12,0" in summary["significance"]["scope"]
+    assert "no dependency cleared the noise floor" in capsys.readouterr().out
+    pairs = list(csv.DictReader(open(out / "pairs.csv")))
+    assert len(pairs) == 6 and all(float(r["floor"]) > 0 and r["z"] for r in pairs)
 
 
 def test_the_line_of_carts_keeps_its_edges_each_with_its_floor_and_test(tmp_path):

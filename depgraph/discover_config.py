@@ -1,0 +1,192 @@
+"""The settings of one discovery run (``locfac discover``), their defaults, and the checks
+that need only the settings and the env.
+
+:func:`discover_config` fills what the user left out from the env's
+``discover_defaults`` (``locfacmac.envs.registry``), then the defaults derived from other
+settings; ``depgraph.discovery`` runs it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from depgraph.significance import ALPHA
+from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
+from groundwork.errors import InvalidInput
+from locfacmac.envs import env_config, env_spec, has_continuous_actions
+from locfacmac.learners import learner_kind
+from locfacmac.train_config import TrainConfig, check_device
+
+MODES = ("batched", "sequential", "rollout")
+# "row" puts every agent's influences on one scale: xi_ij / max_k xi_ik, the share of the
+# strongest influence on agent i that j has.  Raw xi compares agents whose values move on
+# very different scales (a hallway group that scores 20 times less often has its whole
+# row 100 times smaller), so a global threshold or ranking sees only the loud rows.
+NORMALISE = ("none", "row")
+PAIR_POLICIES = ("greedy", "uniform")
+LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
+CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
+# Sampled actions per state on continuous envs, by mode (BENCHMARKS.md, "Continuous
+# actions"): rollouts cost little per sample (5: f1 1 on 5 of 5 seeds of 6 carts and of bcn,
+# under 11 s); the critics evaluate every sample in their targets and every pair of
+# samples in xi, and 2 found the 4-cart line as 5 did (within / across 4.2 against 4.3)
+# in 0.44x the time.
+ACTION_SAMPLES = {"rollout": 5, "batched": 2, "sequential": 2}
+
+
+@dataclass(frozen=True, kw_only=True)
+class DiscoverConfig:
+    """Build it with :func:`discover_config`, which fills the fields without a default."""
+
+    env: str = "multi_cartpole"
+    env_args: dict[str, Any] = field(default_factory=dict)
+    steps: int = 40_000  # env steps of data collection (per pair in sequential mode)
+    seed: int = 0
+    num_envs: int = 8
+    mode: str = "batched"
+    threshold: str = "otsu"
+    symmetrise: str = "max"
+    batch_size: int = 32
+    lr: float = 0.0005
+    # the learners' and pair critics' discount.  0.99 rather than 0.9 on multi-cart-pole: a push
+    # moves a neighbour's return over tens of steps, so a long horizon raises the neighbours'
+    # xi relative to the own-action spread (by simulation, neighbour / own: 1/5-1/9 at 0.99,
+    # 1/30-1/70 at 0.9)
+    gamma: float = 0.99
+    hidden: int = 64
+    epsilon_anneal_steps: int  # default: half of ``steps``
+    epsilon_finish: float  # default: the learners' 0.05; 1.0 keeps every action uniform
+    buffer_episodes: int = 2000
+    updates_per_iteration: int = 4  # learner and pair-critic updates per collected batch of episodes
+    pair_updates: int = 1  # pair-critic updates (each on a fresh replay batch) per learner update
+    pair_lr: float  # default: lr
+    pair_target_rate: float  # the pair critics' soft target update; default: the learners' 0.01
+    pair_policy: str = "greedy"  # next actions in the pair target: "greedy" (the learners') or "uniform"
+    pair_last_action: bool = True  # the pair critics also see each agent's last action (False: observations)
+    xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
+    xi_checkpoints: int = 1  # xi is averaged over this many points evenly spread over the second half
+    # share of the replay kept for episodes in which some agent was rewarded (0: a plain ring);
+    # where rewards are rare, the few episodes that show them must outlive their turn
+    reward_reserve: float = 0.0
+    normalise: str = "none"  # "row": each row of xi divided by its largest entry (see NORMALISE)
+    threads: int = 1
+    device: str = "cpu"  # "cuda" where torch sees a GPU: envs, buffer, learners and critics live there
+    # rollout mode (``steps``, the learners and the critics do not apply): sampled states,
+    # worlds per value of an agent's first action, and steps rolled forward from each state
+    rollout_states: int = 256
+    rollout_repeats: int = 2  # at least 2: the noise floor compares two halves of them
+    rollout_horizon: int = 20
+    # the family-wise error rate at which an edge must clear its noise floor to be kept;
+    # 1 keeps whatever the threshold keeps
+    alpha: float = ALPHA
+    # the critic modes: a placebo critic beside every pair critic, the noise floor
+    # (``depgraph.critic_mode``); false trains the pair critics alone, at about half the cost
+    critic_floor: bool = True
+    placebos_per_agent: int = 2  # the critic modes' placebos per agent (at least 2 for a level per row)
+    # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
+    # bounds), in rollout mode and for the pair critics' xi and uniform targets alike.
+    # Default 5 in rollout mode, 2 for the critics (ACTION_SAMPLES, measured)
+    action_samples: int
+
+    def validate(self) -> None:
+        for key in (
+            "steps",
+            "num_envs",
+            "batch_size",
+            "hidden",
+            "buffer_episodes",
+            "xi_batches",
+            "xi_checkpoints",
+            "threads",
+            "updates_per_iteration",
+            "pair_updates",
+            "rollout_states",
+            "rollout_repeats",
+            "rollout_horizon",
+            "action_samples",
+            "placebos_per_agent",
+        ):
+            positive_int("discover", key, getattr(self, key))
+        if self.rollout_repeats < 2:
+            raise InvalidInput(
+                f"discover: rollout_repeats must be at least 2 (the noise floor compares two halves of the "
+                f"worlds), got {self.rollout_repeats}"
+            )
+        if not isinstance(self.critic_floor, bool):
+            raise InvalidInput(f"discover: critic_floor must be true or false, got {self.critic_floor!r}")
+        if self.critic_floor and self.batch_size < 2 and self.mode != "rollout":
+            raise InvalidInput(
+                "discover: critic_floor needs batch_size of at least 2 (each placebo critic reads "
+                "another episode of its batch), or set critic_floor=false"
+            )
+        if not is_real(self.alpha) or not 0 < self.alpha <= 1:
+            raise InvalidInput(f"discover: alpha must be a number in (0, 1], got {self.alpha!r}")
+        positive_float("discover", "lr", self.lr)
+        positive_float("discover", "pair_lr", self.pair_lr)
+        if not is_real(self.pair_target_rate) or not 0 < self.pair_target_rate <= 1:
+            raise InvalidInput(f"discover: pair_target_rate must be in (0, 1], got {self.pair_target_rate!r}")
+        if not is_real(self.gamma) or not 0 <= self.gamma <= 1:
+            raise InvalidInput(f"discover: gamma must be a number in [0, 1], got {self.gamma!r}")
+        if self.pair_policy not in PAIR_POLICIES:
+            raise InvalidInput(
+                f"discover: pair_policy must be one of {', '.join(PAIR_POLICIES)}, got {self.pair_policy!r}"
+            )
+        if not is_real(self.epsilon_finish) or not 0 <= self.epsilon_finish <= 1:
+            raise InvalidInput(
+                f"discover: epsilon_finish must be a number in [0, 1], got {self.epsilon_finish!r}"
+            )
+        if not is_real(self.reward_reserve) or not 0 <= self.reward_reserve < 1:
+            raise InvalidInput(
+                f"discover: reward_reserve must be a share in [0, 1), got {self.reward_reserve!r}"
+            )
+        if self.normalise not in NORMALISE:
+            raise InvalidInput(
+                f"discover: normalise must be one of {', '.join(NORMALISE)}, got {self.normalise!r}"
+            )
+        if self.mode not in MODES:
+            raise InvalidInput(f"discover: mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+        positive_int("discover", "epsilon_anneal_steps", self.epsilon_anneal_steps)
+        check_device(self.device, "discover")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise InvalidInput(f"discover: seed must be an integer, got {self.seed!r}")
+        if not isinstance(self.env_args, dict):
+            raise InvalidInput(f"discover: env_args must be a mapping of env settings, got {self.env_args!r}")
+        env_config(self.env, **self.env_args)
+
+
+def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
+    """The config of ``overrides`` over the env's ``discover_defaults`` (``locfacmac.envs.registry``)
+    over the dataclass defaults, with the derived defaults filled in.  A None means "not
+    given" (``--steps`` left out)."""
+    given = {k: v for k, v in overrides.items() if v is not None}
+    env = given.get("env", DiscoverConfig.env)
+    env_defaults = env_spec(env).discover_defaults if isinstance(env, str) else {}
+    env_args = given.get("env_args", {})
+    if isinstance(env, str) and isinstance(env_args, dict) and has_continuous_actions(env, **env_args):
+        env_defaults = {**env_defaults, **CONTINUOUS_DEFAULTS}  # the only play critics can value there
+    config = {**env_defaults, **given}
+    steps = config.get("steps", DiscoverConfig.steps)
+    derived = {
+        "epsilon_anneal_steps": max(steps // 2, 1) if isinstance(steps, int) else steps,
+        "epsilon_finish": LEARNER_EPSILON_FINISH,
+        "pair_lr": config.get("lr", DiscoverConfig.lr),
+        "pair_target_rate": learner_kind("value").train_defaults["target_update_rate"],
+        "action_samples": ACTION_SAMPLES.get(config.get("mode", DiscoverConfig.mode), 2),
+    }
+    return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
+
+
+def check_action_play(config: DiscoverConfig, env: Any) -> None:
+    """Continuous actions have no greedy action for the pair critics to bootstrap from:
+    there, critic mode needs uniform play valued as such (its defaults on such envs)."""
+    if (
+        env.continuous
+        and config.mode != "rollout"
+        and (config.pair_policy != "uniform" or config.epsilon_finish < 1)
+    ):
+        raise InvalidInput(
+            f"discover: {config.env} has continuous actions ({env.action_text()}), where the pair "
+            "critics value uniform play only: set pair_policy=uniform and epsilon_finish=1 (their "
+            f"defaults there), not {config.pair_policy} and {config.epsilon_finish:g}"
+        )
