@@ -130,18 +130,23 @@ class PairView:
     ghost_steps: Tensor | None
 
 
-def pair_view(batch: EpisodeBatch, inputs: Tensor, run: Run, config: DiscoverConfig) -> PairView:
+def pair_view(
+    batch: EpisodeBatch, inputs: Tensor, run: Run, config: DiscoverConfig, targets: bool = True
+) -> PairView:
     """The pair critics' view of ``batch``: the learners' ``inputs`` (or the bare
     observations without ``pair_last_action``), the actions, the learners' greedy actions
-    where the targets need them, and with ``critic_floor`` the ghosts (module docstring)."""
+    where ``targets`` are to be computed with them, and with ``critic_floor`` the ghosts
+    (module docstring)."""
     seen = inputs if config.pair_last_action else batch.obs
     greedy = None
-    if config.pair_policy == "greedy":
-        greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
+    if targets and config.pair_policy == "greedy":
+        with torch.no_grad():  # the targets' actions: no gradient flows to the learners
+            greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
     if not config.critic_floor:
         return PairView(seen, batch.actions, greedy, None)
     other = partners(batch.mask)
-    lengths, theirs = batch.mask.sum(1), batch.mask.sum(1)[other]
+    lengths = batch.mask.sum(1)
+    theirs = lengths[other]
     t = torch.arange(batch.mask.shape[1], device=lengths.device)[None, :]
     # a ghost counts while its episode runs on past the step, or outlasts this one
     counts = (t + 1 < theirs[:, None]) | (theirs >= lengths)[:, None]
@@ -282,7 +287,7 @@ def mean_influence(run: Run, critics: torch.nn.Module, config: DiscoverConfig, n
         batch = run.buffer.sample(run.config.batch_size, run.generator)
         steps = Steps.of(batch.mask)
         inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
-        view = pair_view(batch, inputs, run, config)
+        view = pair_view(batch, inputs, run, config, targets=False)
         spread = critics.spread(Steps.rows(view.seen, steps.taken), run.generator).double()  # [P', V]
         weights = row_weights(view, steps, n_pairs, P)
         weights = torch.ones_like(spread) if weights is None else weights.double()
