@@ -120,6 +120,25 @@ def otsu_threshold(values: np.ndarray) -> float:
     return float(10**cut)
 
 
+# Otsu's cut splits any values in two.  Where the geometric means of its two classes lie
+# within this factor of each other the values are one class, every pair alike (VMAS
+# navigation, where any two agents may collide: xi 0.04-0.12, every pair significant, and
+# Otsu's cut kept 2-4 edges, the same set on 1 of 5 seeds), and a cut through them is
+# arbitrary.  The classes of the tasks with a known graph lie 4.5-6x (the 6-cart line in
+# critic mode) to many orders of magnitude (rollout mode, non-edges at exactly 0) apart.
+ONE_CLASS = 3.0
+
+
+def class_ratio(values: np.ndarray, cut: float) -> float:
+    """The geometric mean of ``values`` at or above ``cut`` over that of those below it
+    (inf where one side is empty)."""
+    logs = np.log10(np.maximum(values, FLOOR))
+    high, low = logs[values >= cut], logs[values < cut]
+    if not len(high) or not len(low):
+        return math.inf
+    return float(10 ** (high.mean() - low.mean()))
+
+
 def gap_threshold(values: np.ndarray) -> float:
     """The middle of the largest gap between consecutive sorted ``log10(values)``."""
     logs = np.sort(np.log10(np.maximum(values, FLOOR)))

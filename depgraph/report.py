@@ -14,7 +14,17 @@ from matplotlib.patches import Rectangle
 from depgraph.discover_config import DiscoverConfig
 from depgraph.discovery import Discovery
 from depgraph.exports import write_exports, write_npy
-from depgraph.graph import Threshold, recovery, significant_pairs, symmetrise, threshold_graph
+from depgraph.graph import (
+    ONE_CLASS,
+    Threshold,
+    class_ratio,
+    off_diagonal,
+    otsu_threshold,
+    recovery,
+    significant_pairs,
+    symmetrise,
+    threshold_graph,
+)
 from depgraph.significance import Evidence
 from groundwork import jsonfile
 from groundwork.files import atomic_path, write_text
@@ -94,13 +104,33 @@ def discovered_graph(
     """``xi`` symmetrised and thresholded as ``config`` says: ``(sym, graph, threshold used)``.
     With ``evidence``, an edge the threshold keeps stays only if it cleared its noise
     floor (either direction for ``max`` and ``mean``, both for ``min``), so a task with no
-    dependency above noise gets an empty graph whatever Otsu's cut says."""
+    dependency above noise gets an empty graph whatever Otsu's cut says; and where Otsu's two
+    classes are one (:func:`one_class`), every pair that cleared its floor is an edge."""
     sym = symmetrise(xi, config.symmetrise)
     graph, used = threshold_graph(sym, Threshold.parse(config.threshold))
     if evidence is not None:
+        if one_class(sym, config) is not None:
+            graph, used = threshold_graph(sym, Threshold("number", 0.0))
         keep = significant_pairs(evidence.significant(config.alpha), config.symmetrise)
         graph.remove_edges_from([(u, v) for u, v in list(graph.edges) if not keep[u, v]])
     return sym, graph, used
+
+
+def one_class(sym: np.ndarray, config: DiscoverConfig) -> float | None:
+    """The ratio of Otsu's two classes where it says they are one (below
+    ``depgraph.graph.ONE_CLASS``), else None; only for the default threshold.  Its callers
+    apply it beside a noise floor only, which then decides the edges alone."""
+    if Threshold.parse(config.threshold).kind != "otsu":
+        return None
+    values = off_diagonal(sym)
+    ratio = class_ratio(values, otsu_threshold(values))
+    return ratio if ratio < ONE_CLASS else None
+
+
+ONE_CLASS_NOTE = (
+    "Otsu's two classes lie within {ratio:.2g}x of each other (under {limit:g}x): the pairs are one "
+    "class, so every pair that cleared the noise floor is an edge"
+)
 
 
 NOTHING_FOUND = (
@@ -191,6 +221,9 @@ def write_discovery(
         "significance": None,
     }
     if evidence is not None:
+        ratio = one_class(sym, config)
+        if ratio is not None:
+            summary["threshold"]["note"] = ONE_CLASS_NOTE.format(ratio=ratio, limit=ONE_CLASS)
         summary["significance"] = {
             "test": evidence.test,
             "alpha": config.alpha,

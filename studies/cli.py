@@ -346,7 +346,7 @@ def run_discover(args: argparse.Namespace) -> None:
     with exclusive_folder(args.out):
         found = discover(config, show_progress=not args.quiet)
         summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
-    said = f": {summary['note']}" if summary.get("note") else ""
+    said = "".join(f": {note}" for note in (summary["threshold"].get("note"), summary.get("note")) if note)
     print(
         f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g}{said} "
         f"in {found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"

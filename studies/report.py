@@ -229,13 +229,17 @@ def env_section(
             "### Dependency structure",
             "",
             f"Discovery: {found['env_steps']:,} env steps in {found['wall_s']:.0f} s; threshold "
-            f"{found['threshold']['rule']} = {found['threshold']['value']:.3g} gave {len(found['edges'])} edges. "
+            f"{found['threshold']['rule']} = {found['threshold']['value']:.3g} gave {len(found['edges'])} edges"
+            + (f" ({found['threshold']['note']})" if found["threshold"].get("note") else "")
+            + ". "
             + against,
             "",
             f"![xi heatmap]({env}/discovery/xi_heatmap.png) ![discovered graph]({env}/discovery/graph.png)",
             "",
         ]
-    chosen = list(dict.fromkeys((c.partition, c.blocks) for c in cells if c.alg in ("locfacmac", "lomaq")))
+    chosen = list(
+        dict.fromkeys((c.partition, c.blocks) for c in cells if c.alg in ("locfacmac", "lomaq", "locppo"))
+    )
     if chosen:
         hop_graph = graph_of(cells[0])
         draw_partitions(hop_graph, chosen, figures / f"{env}_partitions.png", f"{env}: partitions trained")

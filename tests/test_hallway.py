@@ -65,6 +65,18 @@ def test_two_groups_scoring_on_the_same_step_are_held_back():
     assert rewards[0].tolist() == pytest.approx([0.5, 0.5, 0, 0, 0])
 
 
+def test_without_the_hold_back_rule_groups_arriving_together_all_score():
+    env = hallway([[0, 1], [2, 3], [4]], hold_back=False)
+    env.physics_state = torch.tensor([[1, 1, 1, 1, 2]])
+    _, _, rewards, *_ = env.step(act(TOWARDS, TOWARDS, TOWARDS, TOWARDS, TOWARDS))
+    assert rewards[0].tolist() == pytest.approx([0.5, 0.5, 0.5, 0.5, 0])
+
+
+def test_one_agent_groups_without_the_hold_back_rule_have_an_empty_true_graph():
+    env = make_env("hallway", groups=[[0], [1], [2], [3]], hold_back=False)
+    assert env.true_graph().number_of_nodes() == 4 and env.true_graph().number_of_edges() == 0
+
+
 def test_episode_terminates_when_every_group_has_scored_or_failed():
     env = hallway([[0, 1], [2]])
     env.physics_state = torch.tensor([[1, 2, 1]])
@@ -113,6 +125,7 @@ def test_defaults_are_the_papers_twelve_agents_in_five_groups():
         ({"chain_length": 0}, "chain_length must be a positive integer"),
         ({"chain_length": [2, 2]}, "one per agent"),
         ({"episode_limit": -5}, "episode_limit must be a positive integer"),
+        ({"hold_back": "no"}, "hold_back must be true or false, got 'no'"),
         ({"colour": "red"}, "unknown setting 'colour'"),
     ],
 )

@@ -11,6 +11,8 @@ import torch
 
 from depgraph.discover_config import discover_config
 from depgraph.discovery import discover
+from depgraph.graph import class_ratio, symmetrise
+from depgraph.report import discovered_graph, one_class
 from depgraph.significance import PairSums, evidence_from, holm, placebo_evidence
 from studies.cli import main
 
@@ -80,6 +82,11 @@ def test_each_episodes_ghosts_come_from_another_episode_at_least_as_long_but_the
     assert all(lengths[other[b]] >= lengths[b] for b in range(6) if b != longest)
 
 
+def test_otsus_classes_are_compared_by_their_geometric_means():
+    assert class_ratio(np.array([1.0, 1.0, 10.0, 100.0]), 5.0) == pytest.approx(10**1.5)
+    assert class_ratio(np.array([2.0, 3.0]), 1.0) == float("inf")  # nothing below the cut
+
+
 def test_holm_adjusts_the_smallest_p_by_the_number_of_tests_and_keeps_the_order():
     p = np.array([[1.0, 0.01, 0.04], [0.03, 1.0, 0.5], [0.2, 0.011, 1.0]])
     adjusted = holm(p)
@@ -121,6 +128,28 @@ def test_carts_without_springs_give_no_edges_and_say_so(tmp_path, capsys, seed):
     assert {len(c["blocks"]) for c in parts["candidates"]} <= {1, 4}
 
 
+def test_a_hallway_of_lone_walkers_depends_on_nothing_until_the_hold_back_rule_couples_them():
+    lone = [[0], [1], [2], [3]]
+    for hold_back, coupled in ((False, False), (True, True)):
+        config = discover_config(
+            {
+                "env": "hallway",
+                "env_args": {"groups": lone, "hold_back": hold_back},
+                "mode": "rollout",
+                "rollout_states": 1024,
+            }
+        )
+        found = discover(config, show_progress=False)
+        significant = found.evidence.significant(config.alpha)
+        off = ~np.eye(4, dtype=bool)
+        # arriving on another's step holds both back, so every walker moves every other's return
+        assert significant[off].all() if coupled else not significant.any()
+        # every pair alike: Otsu's cut would split one class; the graph is every significant pair
+        _, graph, _ = discovered_graph(found.xi, config, found.evidence)
+        assert graph.number_of_edges() == (6 if coupled else 0)
+        assert (one_class(symmetrise(found.xi), config) is not None) == coupled
+
+
 def test_critic_mode_on_carts_without_springs_gives_no_edges_against_its_placebo_critics(tmp_path, capsys):
     out = tmp_path / "null"
     args = ["--env", "multi_cartpole", "--env-arg", "n_agents=3", "--env-arg", "spring_k=0"]
@@ -151,7 +180,6 @@ def test_the_line_of_carts_keeps_its_edges_each_with_its_floor_and_test(tmp_path
 
 
 def test_the_paper_hallways_groups_all_clear_the_noise_floor_at_its_rollout_defaults():
-    from depgraph.report import discovered_graph
     from locfacmac.envs import make_env
 
     config = discover_config({"env": "hallway", "mode": "rollout"})

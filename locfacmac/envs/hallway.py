@@ -8,7 +8,8 @@ A reward group scores +1, split equally among its members, when all its members 
 the goal after the same step.  A member at the goal while a teammate is not
 disqualifies the group for the rest of the episode.  If two or more groups would score
 on the same step, all of them are held back: their members stay where they were and
-nothing is paid.  Members of a group that scored or failed are inactive: they no longer
+nothing is paid (``hold_back=false`` turns this rule off, so that groups never interact).
+Members of a group that scored or failed are inactive: they no longer
 move.  The episode terminates once every group has scored or failed and is truncated at
 ``episode_limit``.
 
@@ -83,13 +84,16 @@ class HallwayConfig:
     ``n_agents`` may be left out when ``groups`` is given (it is then the number of
     agents the groups cover); ``groups`` left out means the paper's groups for 12
     agents and consecutive pairs otherwise (the last group takes an odd agent).
-    ``chain_length`` is one length for every agent or one per agent.
+    ``chain_length`` is one length for every agent or one per agent.  ``hold_back``
+    false lets groups that arrive on the same step all score: groups then never interact,
+    and one-agent groups make a task with no dependency at all (discovery's null).
     """
 
     n_agents: int | None = None
     groups: tuple[tuple[int, ...], ...] | None = None
     chain_length: int | tuple[int, ...] = 4
     episode_limit: int = 300
+    hold_back: bool = True
 
     def __post_init__(self) -> None:
         # JSON and YAML give lists; the config is frozen and keeps tuples.
@@ -131,6 +135,8 @@ class HallwayConfig:
             self._validate_group_shapes(owner)
         positive_int(owner, "n_agents", self.agents)
         positive_int(owner, "episode_limit", self.episode_limit)
+        if not isinstance(self.hold_back, bool):
+            raise InvalidInput(f"{owner}: hold_back must be true or false, got {self.hold_back!r}")
         n = self.agents
         if self.groups is not None:
             repeated, unknown, missing = cover_problems(self.groups, n)
@@ -227,7 +233,7 @@ class Hallway(VecEnv):
         group_moving = (self.group_status == ACTIVE) & live[:, None]
         complete = (arrived == self.group_size) & group_moving
         partial = (arrived > 0) & ~complete
-        held = complete & (complete.sum(-1, keepdim=True) >= 2)
+        held = complete & (complete.sum(-1, keepdim=True) >= 2) & self.config.hold_back
         scored = complete & ~held
         if bool(held.any()):
             back = held.float() @ self.membership  # [B, N] 1 for members of held groups
@@ -251,6 +257,9 @@ class Hallway(VecEnv):
         return obs.reshape(self.num_envs, self.state_dim)
 
     def true_graph(self) -> nx.Graph:
+        # The groups, as in the paper.  The hold-back rule couples every pair of groups,
+        # but only on the rare steps where two arrive together, and is left out; with
+        # hold_back false the graph is exact.
         graph = nx.Graph()
         graph.add_nodes_from(range(self.n_agents))
         for members in self.reward_groups:
