@@ -14,6 +14,7 @@ share of the bound (``TrainConfig.noise_start`` to ``noise_finish``), clipped to
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -67,15 +68,24 @@ def bounded(out: Tensor, bound: float) -> Tensor:
 class AgentActor:
     """Acts for ``B`` copies at once, carrying each agent's GRU state, last action and the
     step of its episode (episodes start together at :meth:`reset`).  ``block_of`` (``[N]``,
-    ``Partition.block_of``): epsilon's draw of who explores is made per block."""
+    ``Partition.block_of``): epsilon's draw of who explores is made per block.  ``sample``
+    (a stochastic policy's ``(out, generator) -> actions``, the on-policy learner's): given
+    a generator, the actor draws from the policy instead of exploring around its argmax;
+    without one it acts by the mode, as greedy tests do."""
 
     def __init__(
-        self, net: AgentNet, inputs: InputSpec, noise_clip: float = 0.0, block_of: Tensor | None = None
+        self,
+        net: AgentNet,
+        inputs: InputSpec,
+        noise_clip: float = 0.0,
+        block_of: Tensor | None = None,
+        sample: Callable[[Tensor, torch.Generator], Tensor] | None = None,
     ) -> None:
         self.net, self.inputs, self.n_actions = net, inputs, inputs.n_actions
         # continuous actions: the exploration noise's clip (share of the bound; 0: none)
         self.noise_clip = noise_clip
         self.block_of = block_of
+        self.sample = sample
         self.hidden: Tensor | None = None
         self.last: Tensor | None = None
         self.t: Tensor | None = None
@@ -94,6 +104,9 @@ class AgentActor:
         inputs = self.inputs.step(obs, self.last, self.t)
         self.t = self.t + 1
         out, self.hidden = self.net(inputs, self.hidden)
+        if self.sample is not None and generator is not None:
+            self.last = self.sample(out, generator)
+            return self.last
         if self.inputs.continuous:
             b = self.inputs.action_bound
             actions = bounded(out, b)

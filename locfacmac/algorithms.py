@@ -1,7 +1,8 @@
-"""The algorithm registry: six algorithms, two learners (ARCHITECTURE.md, "Algorithms").
+"""The algorithm registry: nine algorithms, three learners (ARCHITECTURE.md, "Learners").
 
-Every algorithm is a learner (value-based or actor-critic), a mixer kind and, for the
-baselines, a fixed partition.  All of them train on the summed local rewards of each
+Every algorithm is a learner (value-based, actor-critic or on-policy), a mixer kind (for
+the on-policy learner: what its block values read) and, for the baselines, a fixed
+partition.  All of them train on the summed local rewards of each
 block, so with one block the target is built from the global reward and with singleton
 blocks from each agent's own reward.
 """
@@ -16,8 +17,10 @@ from groundwork.configs import lookup
 @dataclass(frozen=True)
 class Algorithm:
     name: str
-    learner: str  # a key of locfacmac.learners.LEARNERS: "value" or "actor_critic"
-    mixer: str  # "qmix" (monotonic hypernetwork mixer) or "sum"
+    learner: str  # a key of locfacmac.learners.LEARNERS: "value", "actor_critic" or "on_policy"
+    # "qmix" (monotonic hypernetwork mixer) or "sum"; on-policy: "neighbourhood" (each
+    # block's value reads the observations of N_kappa(J)) or "state" (the global state)
+    mixer: str
     partition: str | None  # a fixed partition SPEC, or None: the user chooses
     kappa: int | None  # a fixed hop radius, or None: the user chooses
     summary: str
@@ -35,8 +38,19 @@ ALGORITHMS: dict[str, Algorithm] = {
                   "actor-critic with one monotonic critic mixer on the global reward"),
         Algorithm("locfacmac", "actor_critic", "qmix", None, None,
                   "actor-critic with one critic mixer per block over its kappa-hop neighbourhood"),
+        Algorithm("ippo", "on_policy", "neighbourhood", "singletons", 0,
+                  "PPO, each agent's value on its own observation and local reward"),
+        Algorithm("mappo", "on_policy", "state", "single", None,
+                  "PPO with one centralised value on the global state and reward"),
+        Algorithm("locppo", "on_policy", "neighbourhood", None, None,
+                  "PPO with one value per block over its kappa-hop neighbourhood, block rewards"),
     )
 }  # fmt: skip
+
+
+# The algorithm of each learner that takes any partition: what a fixed-partition one's
+# user is pointed to for other partitions.
+FREE_PARTITION = {"value": "lomaq", "actor_critic": "locfacmac", "on_policy": "locppo"}
 
 
 def algorithm(name: str) -> Algorithm:

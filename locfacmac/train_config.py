@@ -9,7 +9,9 @@
    batch size, critic/mixer learning rate; ``locfacmac.envs.registry``);
 4. the learner's ``train_defaults`` (``locfacmac.learners.LEARNERS``: the soft target rate);
 5. the profile's layer.  ``recipe`` (the default): :data:`RECIPE`, one way to learn for
-   every env, built in or brought (BENCHMARKS.md, "Learning out of the box").  ``tuned``:
+   every env, built in or brought (BENCHMARKS.md, "Learning out of the box"), then the
+   learner's ``recipe_defaults`` (the on-policy learner's rollout and rates: its loop
+   learns from each rollout once, so the replay settings do not apply).  ``tuned``:
    :data:`TUNED_DEFAULTS`, then the learner's and the env's ``tuned_defaults``, the
    per-env profiles measured best before the recipe (BENCHMARKS.md, "Learning").
    ``paper``: nothing (the paper's table);
@@ -42,7 +44,7 @@ from groundwork.configs import (
     positive_int,
 )
 from groundwork.errors import InvalidInput
-from locfacmac.algorithms import algorithm
+from locfacmac.algorithms import FREE_PARTITION, algorithm
 from locfacmac.envs.registry import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import CONTINUOUS_LEARNERS, learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
@@ -167,6 +169,16 @@ class TrainConfig:
     # clipped to target_noise_clip) on the target actors' actions; 0: off, as in FACMAC
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
+    # the on-policy learner (ippo, mappo, locppo; locfacmac.learners.on_policy): passes over
+    # each rollout, minibatches per pass, the surrogate's ratio clip, the value loss's clip
+    # (0: none), the entropy bonus, GAE's lambda and the Gaussian policies' initial log std
+    ppo_epochs: int = 4
+    ppo_minibatches: int = 4
+    ppo_clip: float = 0.2
+    value_clip: float = 0.2
+    entropy_coef: float = 0.01
+    gae_lambda: float = 0.95
+    log_std_init: float = -0.5
 
     # besides metrics.csv: "tensorboard" (events where installed), "wandb" (and a W&B run,
     # offline by default) or "none" (locfacmac.run_logs)
@@ -189,7 +201,7 @@ class TrainConfig:
         if spec.partition is not None and self.partition != PartitionSpec.named(spec.partition):
             raise InvalidInput(
                 f"{self.alg} always uses the partition {spec.partition!r}; for other partitions use "
-                f"{'locfacmac' if spec.learner == 'actor_critic' else 'lomaq'}"
+                f"{FREE_PARTITION[spec.learner]}"
             )
         nonnegative_int(name, "kappa", self.kappa)
         if spec.kappa is not None and self.kappa != spec.kappa:
@@ -211,6 +223,8 @@ class TrainConfig:
             "checkpoint_interval",
             "epsilon_anneal_steps",
             "batch_size",
+            "ppo_epochs",
+            "ppo_minibatches",
         ):
             positive_int(name, key, getattr(self, key))
         for key in ("chunk_len", "burn_in", "learn_start_episodes"):
@@ -224,6 +238,11 @@ class TrainConfig:
         nonnegative_float(name, "target_noise", self.target_noise)
         positive_float(name, "target_noise_clip", self.target_noise_clip)
         nonnegative_float(name, "noise_clip", self.noise_clip)
+        positive_float(name, "ppo_clip", self.ppo_clip)
+        nonnegative_float(name, "value_clip", self.value_clip)
+        nonnegative_float(name, "entropy_coef", self.entropy_coef)
+        if not is_real(self.log_std_init) or not math.isfinite(self.log_std_init):
+            raise InvalidInput(f"{name}: log_std_init must be a finite number, got {self.log_std_init!r}")
         for key in (
             "gamma",
             "td_lambda",
@@ -232,6 +251,7 @@ class TrainConfig:
             "epsilon_finish",
             "noise_start",
             "noise_finish",
+            "gae_lambda",
         ):
             value = getattr(self, key)
             if not is_real(value) or not 0 <= value <= 1 or not math.isfinite(value):
@@ -248,6 +268,11 @@ class TrainConfig:
         if self.exploration not in EXPLORATIONS:
             raise InvalidInput(
                 f"{name}: exploration must be one of {', '.join(EXPLORATIONS)}, got {self.exploration!r}"
+            )
+        if self.exploration == "block" and spec.learner == "on_policy":
+            raise InvalidInput(
+                f"{name}: exploration='block' shares epsilon-greedy's draws within a block, but {self.alg} "
+                "explores by sampling its policy; use exploration='agent'"
             )
         if self.exploration == "block" and has_continuous_actions(self.env, **self.env_args):
             raise InvalidInput(
@@ -329,7 +354,7 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
     env = env_spec(given["env"])
     learner = learner_kind(acting_learner(spec.learner, given["env"], env_args))
     tuned = {
-        "recipe": RECIPE,
+        "recipe": {**RECIPE, **learner.recipe_defaults},
         "tuned": {**TUNED_DEFAULTS, **learner.tuned_defaults, **env.tuned_defaults},
         "paper": {},
     }[profile]
@@ -351,7 +376,7 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
         ) != PartitionSpec.named(spec.partition):
             raise InvalidInput(
                 f"{spec.name} always uses the partition {spec.partition!r}; for other partitions use "
-                f"{'locfacmac' if spec.learner == 'actor_critic' else 'lomaq'}"
+                f"{FREE_PARTITION[spec.learner]}"
             )
         partition = spec.partition
     elif partition == "auto":

@@ -64,7 +64,7 @@ class Run:
     partition: Partition
     task: TaskSpec
     learner: Learner
-    buffer: EpisodeBuffer
+    buffer: EpisodeBuffer | None  # None for an on-policy learner: each rollout is learned from once
     generator: torch.Generator  # exploration, replay sampling and Gumbel noise
     reference: float | None  # the env's reference policy's mean return (None: it has none)
 
@@ -141,19 +141,26 @@ def build_run(config: TrainConfig) -> Run:
     task = task_spec(env, partition, partition.neighbourhoods(graph, config.kappa))
     torch.manual_seed(config.seed)  # network initialisation
     learner = build_learner(task, config)
-    buffer = EpisodeBuffer(
-        config.buffer_episodes,
-        env.episode_limit,
-        env.n_agents,
-        env.obs_dim,
-        env.state_dim,
-        device=device,
-        action_dim=env.action_dim,
-    )
+    buffer = None
+    if not on_policy(learner):
+        buffer = EpisodeBuffer(
+            config.buffer_episodes,
+            env.episode_limit,
+            env.n_agents,
+            env.obs_dim,
+            env.state_dim,
+            device=device,
+            action_dim=env.action_dim,
+        )
     generator = torch.Generator().manual_seed(config.seed)  # on the CPU: one random stream on any device
     found = reference_return(config.env, config.env_args)
     reference = found.mean if found is not None and found.mean > 0 else None
     return Run(config, env, test_env, partition, task, learner, buffer, generator, reference)
+
+
+def on_policy(learner: Learner) -> bool:
+    """Whether ``learner`` learns from each rollout once, as it collected it (PPO)."""
+    return getattr(learner, "on_policy", False)
 
 
 def metric_columns(n_blocks: int, reference: bool) -> list[str]:
@@ -176,7 +183,8 @@ def training_actor(run: Run) -> AgentActor:
     """The actor that collects ``run``'s episodes, exploring as its config says."""
     config = run.config
     block_of = torch.tensor(run.partition.block_of()) if config.exploration == "block" else None
-    return AgentActor(run.learner.policy, run.learner.inputs, config.noise_clip, block_of)
+    sample = run.learner.sample if on_policy(run.learner) else None
+    return AgentActor(run.learner.policy, run.learner.inputs, config.noise_clip, block_of, sample)
 
 
 def test_seed(config: TrainConfig, index: int) -> int:
@@ -246,12 +254,15 @@ def train_in(config: TrainConfig, out: Path, resume: bool, show_progress: bool) 
             steps = int(batch.mask.sum())
             state.t_env += steps
             state.episodes += batch.size
-            run.buffer.insert(batch)
             add_episodes(state.window, batch, run.learner.member)
-            if len(run.buffer) >= learn_start(config):
-                for _ in range(updates_due(config, state, steps)):
-                    losses = update(run, state)
-                    add_losses(state.window, losses)
+            if run.buffer is None:
+                add_losses(state.window, run.learner.update(batch, run.generator))
+                state.updates += run.learner.gradient_steps
+            else:
+                run.buffer.insert(batch)
+                if len(run.buffer) >= learn_start(config):
+                    for _ in range(updates_due(config, state, steps)):
+                        add_losses(state.window, update(run, state))
             bar.update(min(state.t_env, config.steps) - bar.n)
             state.wall_s = time.perf_counter() - started
             if state.t_env >= state.next_log or state.t_env >= config.steps:
@@ -430,7 +441,7 @@ def snapshot(run: Run, state: Progress) -> dict[str, Any]:
         **trained_policy(run),
         "learner": learner_state(run.learner),
         "progress": dataclasses.asdict(state),
-        "buffer": run.buffer.state_dict(),
+        "buffer": None if run.buffer is None else run.buffer.state_dict(),
         "generator": run.generator.get_state(),
         "env_generator": run.env.generator.get_state(),
     }
@@ -452,7 +463,8 @@ def best_policy(run: Run, state: Progress) -> dict[str, Any]:
 
 def restore(run: Run, saved: dict[str, Any]) -> Progress:
     load_learner_state(run.learner, saved["learner"])
-    run.buffer.load_state_dict(saved["buffer"])
+    if run.buffer is not None:
+        run.buffer.load_state_dict(saved["buffer"])
     run.generator.set_state(saved["generator"])
     run.env.generator.set_state(saved["env_generator"])
     return Progress(**saved["progress"])

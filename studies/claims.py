@@ -1,6 +1,7 @@
-"""The paper's three claims, checked on a study's own numbers (``claims.csv``, the report).
+"""The paper's three claims, and Loc-PPO's beside them, checked on a study's own numbers
+(``claims.csv``, the report).
 
-- **Loc-FACMAC > FACMAC** and **LOMAQ > QMIX**: each algorithm's best variant (its best
+- **Loc-FACMAC > FACMAC**, **LOMAQ > QMIX** and **Loc-PPO > MAPPO**: each algorithm's best variant (its best
   partition and kappa) against the other's best, by the mean over seeds of the headline
   return (``studies.results.HEADLINE``: the absolute metric, ``best.pt`` re-evaluated),
   with the probability of improvement and whether the two 95% bootstrap intervals are
@@ -8,7 +9,7 @@
   rather than leaving it to the reader.
 - **More blocks is better** (the paper's Section V-D), for each partitioned algorithm with
   its one-block counterpart as the 1-block point (FACMAC is Loc-FACMAC over one block,
-  QMIX is LOMAQ over one): the best mean headline return at each number of blocks, and
+  QMIX is LOMAQ over one, MAPPO is Loc-PPO over one with the state's information): the best mean headline return at each number of blocks, and
   whether it never falls as the number of blocks grows.  The Spearman correlation of
   blocks and return over those points is given as well.
 
@@ -26,9 +27,16 @@ from studies.results import HEADLINE, best_of, fmt, scores
 from studies.stats import probability_of_improvement
 
 # (partitioned algorithm, its one-block form): the pairs each claim is checked on
-PAIRS = (("locfacmac", "facmac"), ("lomaq", "qmix"))
+PAIRS = (("locfacmac", "facmac"), ("lomaq", "qmix"), ("locppo", "mappo"))
 CLAIM_COLUMNS = ("env", "claim", "holds", "evidence")
-NAMES = {"locfacmac": "Loc-FACMAC", "facmac": "FACMAC", "lomaq": "LOMAQ", "qmix": "QMIX"}
+NAMES = {
+    "locfacmac": "Loc-FACMAC",
+    "facmac": "FACMAC",
+    "lomaq": "LOMAQ",
+    "qmix": "QMIX",
+    "locppo": "Loc-PPO",
+    "mappo": "MAPPO",
+}
 
 
 def ordering(

@@ -15,7 +15,7 @@ from depgraph.discovery import discover
 from locfacmac.acting import AgentActor
 from locfacmac.buffer import collect_episodes
 from locfacmac.train_config import resolve_train_config
-from locfacmac.training import build_run, train
+from locfacmac.training import build_run, train, training_actor
 
 SMALL = {"groups": [[0, 1], [2, 3, 4]], "chain_length": 3, "episode_limit": 12}
 
@@ -47,6 +47,22 @@ def test_collection_buffer_and_update_make_every_tensor_on_the_runs_device(alg):
         actor.reset(run.env.num_envs)
         run.buffer.insert(collect_episodes(run.env, play))
         losses = run.learner.update(run.buffer.sample(4, run.generator), run.generator)
+    assert all(torch.isfinite(torch.tensor(v)) for v in losses.values())
+
+
+@pytest.mark.parametrize("actions", ["discrete", "continuous"])
+def test_the_on_policy_learner_samples_and_updates_on_the_runs_device(actions):
+    env_args = {"n_agents": 2, "actions": actions, "episode_limit": 20}
+    config = resolve_train_config(
+        {"env": "multi_cartpole", "env_args": env_args, "alg": "locppo", "num_envs": 4}
+    )
+    run = build_run(config)
+    actor = training_actor(run)
+    play = lambda obs, s, t: actor(obs, 0.0, run.generator)  # noqa: E731 - a generator: it samples
+    run.learner.update(collect_episodes(run.env, play), run.generator)  # the optimisers' own state, first
+    with torch.device("meta"):
+        actor.reset(run.env.num_envs)
+        losses = run.learner.update(collect_episodes(run.env, play), run.generator)
     assert all(torch.isfinite(torch.tensor(v)) for v in losses.values())
 
 

@@ -85,3 +85,16 @@ def test_claims_the_study_cannot_speak_to_are_left_out():
     assert found == {}
     found = claims_of({("locfacmac", "pairs", 3): [6.0], ("facmac", "single", 1): [2.0]})
     assert sorted(found) == ["Loc-FACMAC > FACMAC", "more blocks is better for Loc-FACMAC"]
+
+
+def test_loc_ppo_is_checked_against_mappo_beside_the_papers_claims():
+    found = claims_of(
+        {
+            ("locppo", "pairs", 3): [4.0, 5.0, 6.0],
+            ("mappo", "single", 1): [1.0, 1.5, 2.0],
+            ("ippo", "singletons", 6): [3.0, 3.0, 3.0],
+        }
+    )
+    assert sorted(found) == ["Loc-PPO > MAPPO", "more blocks is better for Loc-PPO"]
+    assert found["Loc-PPO > MAPPO"]["holds"] is True
+    assert found["Loc-PPO > MAPPO"]["evidence"].startswith("locppo[pairs] 5 against mappo 1.5;")

@@ -164,17 +164,19 @@ def test_best_pt_holds_the_weights_of_the_best_greedy_test(tmp_path):
     assert float(replayed.mean()) == pytest.approx(max(tests))
 
 
-def test_same_seed_same_metrics_and_another_seed_differs(tmp_path):
-    train_cli(tmp_path / "a")
-    train_cli(tmp_path / "b")
-    train_cli(tmp_path / "c", "--seed", "1")
+@pytest.mark.parametrize("alg", ["locfacmac", "locppo"])
+def test_same_seed_same_metrics_and_another_seed_differs(tmp_path, alg):
+    train_cli(tmp_path / "a", alg=alg)
+    train_cli(tmp_path / "b", alg=alg)
+    train_cli(tmp_path / "c", "--seed", "1", alg=alg)
     a, b, c = (metrics_without_timing(tmp_path / n / "metrics.csv") for n in "abc")
     assert a == b
     assert a != c
 
 
-def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
-    train_cli(tmp_path / "whole", steps=2400)
+@pytest.mark.parametrize("alg", ["locfacmac", "locppo"])
+def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path, alg):
+    train_cli(tmp_path / "whole", steps=2400, alg=alg)
     argv = [
         sys.executable,
         "-m",
@@ -182,7 +184,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
         "train",
         *SMALL,
         "--alg",
-        "locfacmac",
+        alg,
         "--steps",
         "2400",
         "--num-envs",

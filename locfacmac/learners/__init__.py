@@ -17,6 +17,7 @@ from locfacmac.algorithms import algorithm
 from locfacmac.learners.actor_critic import ActorCriticConfig, ActorCriticLearner
 from locfacmac.learners.common import LearnerConfig, TaskSpec
 from locfacmac.learners.deterministic import DeterministicActorCriticLearner, DeterministicConfig
+from locfacmac.learners.on_policy import OnPolicyConfig, OnPolicyLearner
 from locfacmac.learners.protocol import Learner
 from locfacmac.learners.value import ValueConfig, ValueLearner
 
@@ -24,13 +25,14 @@ from locfacmac.learners.value import ValueConfig, ValueLearner
 @dataclass(frozen=True)
 class LearnerKind:
     """A registered learner: its config, its class, and the training settings whose default
-    depends on it: ``train_defaults`` in both profiles, ``tuned_defaults`` in the tuned one
-    only (``locfacmac.train_config``)."""
+    depends on it: ``train_defaults`` in every profile, ``tuned_defaults`` in the tuned one
+    only, ``recipe_defaults`` over the recipe (``locfacmac.train_config``)."""
 
     config_class: type[LearnerConfig]
     learner_class: type
     train_defaults: Mapping[str, Any]
     tuned_defaults: Mapping[str, Any] = field(default_factory=dict)
+    recipe_defaults: Mapping[str, Any] = field(default_factory=dict)
 
 
 LEARNERS: dict[str, LearnerKind] = {
@@ -56,10 +58,27 @@ LEARNERS: dict[str, LearnerKind] = {
         {"target_update_rate": 0.05},
         {"monotonic_mixer": True},
     ),
+    # ippo, mappo and locppo.  Its loop is PPO's: one update of several passes on each
+    # rollout, learned from once, so the recipe's replay settings (pieces, replay ratio) are
+    # off; a rollout is 32 whole episodes, at the MAPPO paper's learning rate (5e-4, Yu et al.
+    # 2022).
+    "on_policy": LearnerKind(
+        OnPolicyConfig,
+        OnPolicyLearner,
+        {"target_update_rate": 1.0},  # no target nets: the values bootstrap from themselves
+        recipe_defaults={
+            "chunk_len": 0,
+            "updates_per_kstep": 0.0,
+            "num_envs": 32,
+            "actor_lr": 0.0005,
+            "critic_lr": 0.0005,
+        },
+    ),
 }
-# The learner an algorithm's actor-critic learner becomes where actions are continuous;
-# the value learners need a finite argmax and have none (locfacmac.training.check_action_space).
-CONTINUOUS_LEARNERS = {"actor_critic": "deterministic"}
+# The learner an algorithm's learner becomes where actions are continuous; the value
+# learners need a finite argmax and have none (locfacmac.training.check_action_space), the
+# on-policy learner draws either kind of action itself.
+CONTINUOUS_LEARNERS = {"actor_critic": "deterministic", "on_policy": "on_policy"}
 
 
 def learner_kind(name: str) -> LearnerKind:

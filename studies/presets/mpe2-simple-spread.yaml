@@ -3,7 +3,10 @@
 # (local_ratio 0.5, the env's default), so every agent is coupled to every other through
 # the coverage half.  A PettingZoo env cannot be saved and restored, so discovery uses the
 # pair critics (the default mode).  Loc-FACMAC and LOMAQ over the top 2 partitions and
-# singletons, against FACMAC and QMIX.  results/mpe2-simple-spread holds a reduced run.
+# singletons, against FACMAC and QMIX;
+# Loc-PPO over the same partitions against MAPPO and IPPO, the on-policy baselines users
+# compare against first (they ignore the replay settings: each rollout is learned from once).
+# results/mpe2-simple-spread holds a reduced run.
 name: mpe2-simple-spread
 envs:
   - name: pettingzoo/mpe2.simple_spread_v4
@@ -14,7 +17,7 @@ discovery:
 partitions:
   top: 2
   fixed: [singletons]
-algorithms: [locfacmac, lomaq, facmac, qmix]
+algorithms: [locfacmac, lomaq, facmac, qmix, locppo, mappo, ippo]
 seeds: [0, 1, 2]
 steps: 200000
 train: {threads: 1, num_envs: 8, batch_size: 32, updates_per_iteration: 2,

@@ -1,9 +1,11 @@
 # VMAS dispersion, 4 agents and 4 food items: an agent is rewarded for the food it reaches
 # first (share_reward off, which the adapter does by itself), so agents compete for items
 # rather than collide.  Discovery on the simulator (--mode rollout), the top 2 partitions
-# and singletons for Loc-FACMAC and LOMAQ, against FACMAC and QMIX.  results/vmas-dispersion
-# holds a reduced run (results/README.md).  VMAS steps 32 copies for little more than the
-# price of 1, hence num_envs 32.
+# and singletons for Loc-FACMAC and LOMAQ, against FACMAC and QMIX;
+# Loc-PPO over the same partitions against MAPPO and IPPO, the on-policy baselines users
+# compare against first (they ignore the replay settings: each rollout is learned from once).
+# results/vmas-dispersion holds a reduced run (results/README.md).
+# VMAS steps 32 copies for little more than the price of 1, hence num_envs 32.
 name: vmas-dispersion
 envs:
   - name: vmas/dispersion
@@ -14,7 +16,7 @@ discovery:
 partitions:
   top: 2
   fixed: [singletons]
-algorithms: [locfacmac, lomaq, facmac, qmix]
+algorithms: [locfacmac, lomaq, facmac, qmix, locppo, mappo, ippo]
 seeds: [0, 1, 2]
 steps: 200000
 train: {threads: 1, num_envs: 32, batch_size: 32, updates_per_iteration: 4,

@@ -2,7 +2,9 @@
 # collision distance of each other are both penalised, so nearby agents are coupled and
 # distant ones are not.  Rewards per agent (the adapter turns shared_rew off).  VMAS keeps
 # its copies in tensors, so discovery runs on the simulator (--mode rollout).  Loc-FACMAC
-# and LOMAQ over the top 2 discovered partitions and singletons, against FACMAC and QMIX.
+# and LOMAQ over the top 2 discovered partitions and singletons, against FACMAC and QMIX;
+# Loc-PPO over the same partitions against MAPPO and IPPO, the on-policy baselines users
+# compare against first (they ignore the replay settings: each rollout is learned from once).
 # VMAS steps 32 copies for little more than the price of 1, hence num_envs 32.
 # results/vmas-navigation holds a reduced run (results/README.md).
 name: vmas-navigation
@@ -15,7 +17,7 @@ discovery:
 partitions:
   top: 2
   fixed: [singletons]
-algorithms: [locfacmac, lomaq, facmac, qmix]
+algorithms: [locfacmac, lomaq, facmac, qmix, locppo, mappo, ippo]
 seeds: [0, 1, 2]
 steps: 200000
 train: {threads: 1, num_envs: 32, batch_size: 32, updates_per_iteration: 4,
