@@ -222,7 +222,7 @@ def write_discovery(
     }
     if evidence is not None:
         ratio = one_class(sym, config)
-        if ratio is not None:
+        if ratio is not None and graph.number_of_edges():  # else the note below says it all
             summary["threshold"]["note"] = ONE_CLASS_NOTE.format(ratio=ratio, limit=ONE_CLASS)
         summary["significance"] = {
             "test": evidence.test,

@@ -425,7 +425,7 @@ def log_row(run: Run, state: Progress, actor: AgentActor, epsilon: float) -> dic
         "return_mean": w["return"] / n,
         "test_return_mean": float(test.mean()),
         "test_fraction_of_reference": float(test.mean()) / run.reference if run.reference else None,
-        "epsilon": epsilon,
+        "epsilon": None if on_policy(run.learner) else epsilon,  # it samples its policy: no epsilon
         "env_steps_per_s": round((state.t_env - w["t_env"]) / max(elapsed, 1e-9), 1),
     }
     for k, total in enumerate(w["blocks"] or []):

@@ -65,6 +65,7 @@ def short_run(tmp_path, name, **settings):
 
 def test_locppo_over_singletons_at_kappa_0_is_ippo(tmp_path):
     ippo = short_run(tmp_path, "ippo", alg="ippo")
+    assert ippo and all(row["epsilon"] == "" for row in ippo)  # it samples its policy: no epsilon
     assert ippo == short_run(tmp_path, "locppo", alg="locppo", partition="singletons", kappa=0)
     assert ippo != short_run(tmp_path, "kappa1", alg="locppo", partition="singletons", kappa=1)
 
