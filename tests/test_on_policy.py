@@ -35,7 +35,7 @@ def test_ppo_on_two_cart_poles_at_the_recipe_doubles_the_random_return(tmp_path,
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "best.pt", episodes=64, seed=3).mean
     baseline = random_return("multi_cartpole", **env_args)
-    # seed 0 reached 7.4x (ippo, discrete) and 2.7x (mappo, continuous) random play here
+    # seeds 0-2 reached 5.2-9.7x (ippo, discrete) and 2.7-3.3x (mappo, continuous) random play
     assert reached >= 2 * baseline, f"{alg} reached a greedy return of {reached:.1f}, random {baseline:.1f}"
 
 
@@ -46,7 +46,7 @@ def test_locppo_learns_the_small_hallway_well_beyond_random(tmp_path):
     train(config, tmp_path, show_progress=False)
     reached = evaluate(tmp_path / "best.pt", episodes=200, seed=3).mean
     baseline = random_return("hallway", **HALLWAY)
-    assert baseline < 0.3
+    assert baseline < 0.3  # seeds 1 and 2 reached 0.81 ("everyone walks")
     assert reached >= 0.6, f"locppo reached a greedy return of {reached:.3f} (random {baseline:.3f})"
 
 
