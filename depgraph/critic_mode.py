@@ -66,17 +66,8 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
     )
     run = build_run(train_config)
     if config.reward_reserve:
-        env = run.env
-        buffer = EpisodeBuffer(
-            config.buffer_episodes,
-            env.episode_limit,
-            env.n_agents,
-            env.obs_dim,
-            env.state_dim,
-            reserve=int(config.reward_reserve * config.buffer_episodes),
-            device=config.device,
-            action_dim=env.action_dim,
-        )
+        reserve = int(config.reward_reserve * config.buffer_episodes)
+        buffer = EpisodeBuffer.for_env(run.env, config.buffer_episodes, reserve=reserve)
         run = dataclasses.replace(run, buffer=buffer)
     return run
 

@@ -153,6 +153,20 @@ class EpisodeBuffer:
         self.cursor = 0  # next slot to write
         self.count = 0  # episodes held
 
+    @classmethod
+    def for_env(cls, env: VecEnv, capacity: int, *, reserve: int = 0) -> EpisodeBuffer:
+        """A buffer of ``capacity`` episodes shaped for ``env``'s episodes, on its device."""
+        return cls(
+            capacity,
+            env.episode_limit,
+            env.n_agents,
+            env.obs_dim,
+            env.state_dim,
+            reserve=reserve,
+            device=env.device,
+            action_dim=env.action_dim,
+        )
+
     def __len__(self) -> int:
         return self.count
 

@@ -141,17 +141,7 @@ def build_run(config: TrainConfig) -> Run:
     task = task_spec(env, partition, partition.neighbourhoods(graph, config.kappa))
     torch.manual_seed(config.seed)  # network initialisation
     learner = build_learner(task, config)
-    buffer = None
-    if not on_policy(learner):
-        buffer = EpisodeBuffer(
-            config.buffer_episodes,
-            env.episode_limit,
-            env.n_agents,
-            env.obs_dim,
-            env.state_dim,
-            device=device,
-            action_dim=env.action_dim,
-        )
+    buffer = None if on_policy(learner) else EpisodeBuffer.for_env(env, config.buffer_episodes)
     generator = torch.Generator().manual_seed(config.seed)  # on the CPU: one random stream on any device
     found = reference_return(config.env, config.env_args)
     reference = found.mean if found is not None and found.mean > 0 else None

@@ -239,11 +239,16 @@ class TrainedNets:
         return {self.optimiser_name: self.optimiser}
 
 
+def gumbel_noise(shape: torch.Size, generator: torch.Generator, device: torch.device) -> Tensor:
+    """Standard Gumbel draws ``-log(-log u)``: ``argmax(logits + noise)`` is a draw of
+    ``softmax(logits)`` (drawn on the generator's device: one stream, whatever the device)."""
+    u = torch.rand(shape, generator=generator, device=generator.device).to(device)
+    return -torch.log(-torch.log(u.clamp_(1e-10, 1 - 1e-7)))
+
+
 def straight_through_gumbel(logits: Tensor, temperature: float, generator: torch.Generator) -> Tensor:
     """A one-hot sample of softmax(logits) whose gradient is that of the relaxed sample
     (straight-through Gumbel-softmax, as FACMAC's discrete actors): ``[..., A]``."""
-    u = torch.rand(logits.shape, generator=generator, device=generator.device).to(logits.device)
-    u = u.clamp_(1e-10, 1 - 1e-7)
-    soft = torch.softmax((logits - torch.log(-torch.log(u))) / temperature, -1)
+    soft = torch.softmax((logits + gumbel_noise(logits.shape, generator, logits.device)) / temperature, -1)
     hard = F.one_hot(soft.argmax(-1), logits.shape[-1]).to(soft.dtype)
     return hard - soft.detach() + soft

@@ -41,6 +41,7 @@ from locfacmac.learners.common import (
     Steps,
     TaskSpec,
     apply_gradients,
+    gumbel_noise,
     make_optimiser,
     membership,
     td_targets,
@@ -80,11 +81,10 @@ class BlockValues(nn.Module):
         hidden: int,
     ) -> None:
         super().__init__()
-        K, n = len(neighbourhoods), 1 + max(max(h) for h in neighbourhoods)
+        K, widest = len(neighbourhoods), max(len(h) for h in neighbourhoods)
         self.reads = reads
-        widest = max(len(h) for h in neighbourhoods)
-        # each block's agents, then the index of an all-zero agent appended to the observations
-        index = torch.full((K, widest), n, dtype=torch.long)
+        # each block's agents, then -1: the all-zero agent appended to the observations
+        index = torch.full((K, widest), -1, dtype=torch.long)
         for k, agents in enumerate(neighbourhoods):
             index[k, : len(agents)] = torch.tensor(agents)
         self.register_buffer("index", index, persistent=False)
@@ -197,10 +197,8 @@ class OnPolicyLearner:
     @torch.no_grad()
     def sample(self, out: Tensor, generator: torch.Generator) -> Tensor:
         """Actions drawn from pi while collecting: ``[B, N]`` (int64) or ``[B, N, D]``."""
-        cpu = generator.device
         if not self.task.continuous:
-            u = torch.rand(out.shape, generator=generator, device=cpu).clamp_(1e-10, 1 - 1e-7).to(out.device)
-            return (out - torch.log(-torch.log(u))).argmax(-1)  # Gumbel-max: a draw of softmax(out)
+            return (out + gumbel_noise(out.shape, generator, out.device)).argmax(-1)
         bound = self.task.action_bound
         noise = gaussian_noise(out.shape, 1.0, None, generator, out.device)
         return torch.tanh(out) * bound + noise * (self.log_std.value.exp() * bound)
@@ -230,10 +228,11 @@ class OnPolicyLearner:
             targets, old_scaled = self.scale.normalised(returns), self.scale.normalised(old_values)
         V = len(steps.taken)
         size = math.ceil(V / c.ppo_minibatches)
-        sums = {"critic_loss": 0.0, "actor_loss": 0.0}
+        sums, n = {"critic_loss": 0.0, "actor_loss": 0.0}, 0
         for _ in range(c.ppo_epochs):
             order = torch.randperm(V, generator=generator, device=generator.device).to(actions.device)
             for rows in order.split(size):
+                n += 1
                 taken = steps.taken.index_select(0, rows)
                 log_prob, entropy = self.log_prob(inputs, batch, steps, taken, actions[rows], entropy=True)
                 ratio = (log_prob - old_log_prob[rows]).exp()
@@ -243,9 +242,7 @@ class OnPolicyLearner:
                 sums["actor_loss"] += self.step(
                     actor_loss, "the actor loss", self.actor_optimiser, self.actor_params
                 )
-                v = self.values(
-                    obs.reshape(-1, *obs.shape[2:])[taken], state.reshape(-1, state.shape[-1])[taken]
-                )
+                v = self.values(steps.rows(obs, taken), steps.rows(state, taken))
                 error = (v - targets[rows]) ** 2
                 if c.value_clip > 0:
                     old = old_scaled[rows]
@@ -255,7 +252,6 @@ class OnPolicyLearner:
                 sums["critic_loss"] += self.step(
                     value_loss, "the value loss", self.value_optimiser, self.value_params
                 )
-        n = c.ppo_epochs * len(order.split(size))
         return {**{k: v / n for k, v in sums.items()}, "q_mean": float(old_values.mean())}
 
     def log_prob(
