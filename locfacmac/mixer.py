@@ -10,6 +10,12 @@ inputs instead; with singleton blocks and kappa = 0 that is IQL's identity.
 ``kind="nonmonotonic"`` is the same hypernetwork mixer with signed weights, FACMAC's
 option for its critic: there the actors, not an argmax over Q_J, choose the actions, so
 nothing needs dQ_J/dQ_i >= 0 (the value learners refuse it).
+
+What the hypernetworks read (``reads``): the global state s, as the paper writes F_J, or
+``"neighbourhood"``: the observations of N_kappa(J) side by side, padded with zeros like
+the values.  With the state, every one of the K mixers reads all of s, so a row costs
+K x |s|, quadratic in N when blocks and state both grow with the team; the
+neighbourhood's observations keep it linear (BENCHMARKS.md, "Locality at scale").
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from torch import Tensor, nn
 from locfacmac.networks import GroupedLinear
 
 MIXER_KINDS = ("qmix", "nonmonotonic", "sum")
+MIXER_READS = ("state", "neighbourhood")
 
 
 def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> Tensor:
@@ -41,8 +48,19 @@ def gather_block_inputs(agent_q: Tensor, index: Tensor) -> Tensor:
     return padded.index_select(-1, index.flatten()).view(*agent_q.shape[:-1], *index.shape)
 
 
+def gather_block_features(features: Tensor, index: Tensor) -> Tensor:
+    """``[R, N, D] -> [K, R, M * D]``: each block's neighbourhood features side by side,
+    block-major, zeros in the padding (``index`` from :func:`neighbourhood_index`)."""
+    R, _, D = features.shape
+    padded = torch.cat([features, features.new_zeros(R, 1, D)], 1)
+    K, M = index.shape
+    return padded.index_select(1, index.flatten()).view(R, K, M * D).transpose(0, 1)
+
+
 class BlockMixers(nn.Module):
-    """K monotonic mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``."""
+    """K monotonic mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``;
+    with ``reads="neighbourhood"`` the second input is the agents' observations ``[..., N, D]``
+    and ``state_dim`` is D."""
 
     def __init__(
         self,
@@ -52,15 +70,20 @@ class BlockMixers(nn.Module):
         kind: str = "qmix",
         embed: int = 32,
         hyper_embed: int = 64,
+        reads: str = "state",
     ) -> None:
         super().__init__()
         if kind not in MIXER_KINDS:
             raise ValueError(f"mixer kind must be one of {MIXER_KINDS}, got {kind!r}")
+        if reads not in MIXER_READS:
+            raise ValueError(f"mixer reads must be one of {MIXER_READS}, got {reads!r}")
         index = neighbourhood_index(neighbourhoods, n_agents)
         self.register_buffer("index", index)  # [K, M]
-        self.kind = kind
+        self.kind, self.reads = kind, reads
         K, M = index.shape
         self.blocks, self.width, self.embed = K, M, embed
+        if reads == "neighbourhood":
+            state_dim *= M
         if kind in ("qmix", "nonmonotonic"):
             # Hypernetworks Linear -> ReLU -> Linear of the state, one set per block.
             self.w1 = nn.ModuleList(
@@ -83,13 +106,20 @@ class BlockMixers(nn.Module):
             return q.sum(-1)
         lead, K, M, E = q.shape[:-2], self.blocks, self.width, self.embed
         q = q.reshape(-1, K, M).transpose(0, 1)  # [K, R, M], block-major for batched products
-        s = state.reshape(-1, state.shape[-1])  # [R, S], read by every block's hypernetworks
+        if self.reads == "neighbourhood":
+            s = gather_block_features(state.reshape(q.shape[1], *state.shape[-2:]), self.index)  # [K, R, M*D]
+        else:
+            s = state.reshape(-1, state.shape[-1])  # [R, S], read by every block's hypernetworks
+
+        def read(layer: GroupedLinear) -> Tensor:
+            return layer.grouped(s) if self.reads == "neighbourhood" else layer.shared_input(s)
+
         # No mask on w1: padded inputs are the constant 0, so padded weights neither change
         # Q_J nor receive gradient.  A broadcast product, not einsum: einsum makes K*R
         # tiny matrix products of it.
-        w1 = self.w1[1].grouped(torch.relu(self.w1[0].shared_input(s))).view(K, -1, M, E)  # [K, R, M, E]
-        hidden = F.elu((q[..., None] * self.mixing_weight(w1)).sum(-2) + self.b1.shared_input(s))  # [K, R, E]
-        w2 = self.mixing_weight(self.w2[1].grouped(torch.relu(self.w2[0].shared_input(s))))  # [K, R, E]
-        v = self.v[1].grouped(torch.relu(self.v[0].shared_input(s))).squeeze(-1)  # [K, R]
+        w1 = self.w1[1].grouped(torch.relu(read(self.w1[0]))).view(K, -1, M, E)  # [K, R, M, E]
+        hidden = F.elu((q[..., None] * self.mixing_weight(w1)).sum(-2) + read(self.b1))  # [K, R, E]
+        w2 = self.mixing_weight(self.w2[1].grouped(torch.relu(read(self.w2[0]))))  # [K, R, E]
+        v = self.v[1].grouped(torch.relu(read(self.v[0]))).squeeze(-1)  # [K, R]
         out = (hidden * w2).sum(-1) + v  # [K, R]
         return out.transpose(0, 1).reshape(*lead, K)

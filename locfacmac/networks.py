@@ -42,6 +42,24 @@ class GroupedLinear(nn.Module):
             return self.grouped(x.reshape(1, G * M, x.shape[-1])).view(G, M, -1)
         return torch.baddbmm(self.bias[:, None], x, self.weight)
 
+    def grouped_ids(self, x: Tensor, id_at: int | None) -> Tensor:
+        """:meth:`grouped` on agent-major input ``[N, M, in - N]`` that leaves out the agents'
+        one-hot ids: the weight's rows ``id_at .. id_at + N`` are the ids', and agent n's row
+        is added rather than multiplied by a one-hot, the same map at a cost per row that
+        does not grow with N (a one-hot id costs N per row, N^2 per step of the team)."""
+        if id_at is None:
+            return self.grouped(x)
+        N, W = x.shape[0], self.weight
+        rest = torch.cat([W[:, :id_at], W[:, id_at + N :]], 1)
+        ids = W[:, id_at : id_at + N]  # [G, N, out]
+        agents = torch.arange(N, device=W.device)
+        own = ids[0] if W.shape[0] == 1 else ids[agents, agents]  # [N, out]: agent n's id row
+        if W.shape[0] == 1:
+            out = torch.addmm(self.bias, x.reshape(-1, x.shape[-1]), rest[0]).view(N, x.shape[1], -1)
+        else:
+            out = torch.baddbmm(self.bias[:, None], x, rest)
+        return out + own[:, None]
+
     def shared_input(self, x: Tensor) -> Tensor:
         """All ``G`` maps of one input ``x [R, in] -> [G, R, out]``, as one matrix product
         (the block mixers' hypernetworks all read the same global state)."""
@@ -78,15 +96,23 @@ class RecurrentAgents(nn.Module):
     and the per-agent Q-network of the value learner.
 
     Input per agent: own observation, own last action (one-hot) and, optionally, a
-    one-hot agent id; output ``[..., N, n_actions]`` (logits or Q-values).
+    one-hot agent id; output ``[..., N, n_actions]`` (logits or Q-values).  With ``id_at``
+    the inputs leave the ids out and the first layer adds each agent's id row
+    (:meth:`GroupedLinear.grouped_ids`); ``input_dim`` still counts them.
     """
 
     def __init__(
-        self, n_agents: int, input_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+        self,
+        n_agents: int,
+        input_dim: int,
+        n_actions: int,
+        hidden: int = 64,
+        share: bool = False,
+        id_at: int | None = None,
     ) -> None:
         super().__init__()
         groups = 1 if share else n_agents
-        self.n_agents, self.hidden = n_agents, hidden
+        self.n_agents, self.hidden, self.id_at = n_agents, hidden, id_at
         self.encode = GroupedLinear(groups, input_dim, hidden)
         self.cell = GroupedGRUCell(groups, hidden, hidden)
         self.head = GroupedLinear(groups, hidden, n_actions)
@@ -96,7 +122,8 @@ class RecurrentAgents(nn.Module):
 
     def forward(self, inputs: Tensor, h: Tensor) -> tuple[Tensor, Tensor]:
         """One time step: ``inputs [B, N, input_dim]``, ``h [B, N, H]`` -> ``(out [B, N, A], h')``."""
-        h = self.cell(torch.relu(self.encode(inputs)), h)
+        encoded = self.encode.grouped_ids(inputs.transpose(0, 1), self.id_at).transpose(0, 1)
+        h = self.cell(torch.relu(encoded), h)
         return self.head(h), h
 
     def unroll(self, inputs: Tensor, lengths: Tensor | None = None) -> Tensor:
@@ -124,7 +151,7 @@ class RecurrentAgents(nn.Module):
         )  # [V] into (t, b)
         x = inputs.index_select(0, order).permute(2, 1, 0, 3).reshape(N, T * B, -1)  # [N, T*B, in]
         x = x.index_select(1, slots)  # [N, V, in]: only the steps that exist
-        gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped(x)))  # [N, V, 3H]
+        gates = self.cell.input_map.grouped(torch.relu(self.encode.grouped_ids(x, self.id_at)))  # [N, V, 3H]
         h = x.new_zeros(N, B, self.hidden)
         hidden = []
         for gi, n in zip(gates.split(counts, 1), counts):
@@ -141,14 +168,21 @@ class AgentCritics(nn.Module):
     """Q_i(o_i, a_i) for every agent: three linear layers of width ``hidden`` (paper Section V-B).
 
     ``actions`` may be one-hot or a (straight-through) relaxed sample, so gradients reach
-    the actors; output ``[..., N]``.
+    the actors; output ``[..., N]``.  ``id_at`` as for :class:`RecurrentAgents`.
     """
 
     def __init__(
-        self, n_agents: int, obs_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+        self,
+        n_agents: int,
+        obs_dim: int,
+        n_actions: int,
+        hidden: int = 64,
+        share: bool = False,
+        id_at: int | None = None,
     ) -> None:
         super().__init__()
         groups = 1 if share else n_agents
+        self.id_at = id_at
         self.layers = nn.ModuleList(
             [
                 GroupedLinear(groups, obs_dim + n_actions, hidden),
@@ -161,7 +195,7 @@ class AgentCritics(nn.Module):
         """``obs [..., N, D]``, ``actions [..., N, A]`` -> ``Q_i [..., N]``."""
         lead, N = obs.shape[:-2], obs.shape[-2]
         x = torch.cat([obs, actions], -1).reshape(-1, N, obs.shape[-1] + actions.shape[-1]).transpose(0, 1)
-        x = torch.relu(self.layers[0].grouped(x))  # [N, M, H], agent-major
+        x = torch.relu(self.layers[0].grouped_ids(x, self.id_at))  # [N, M, H], agent-major
         x = torch.relu(self.layers[1].grouped(x))
         return self.layers[2].grouped(x).squeeze(-1).transpose(0, 1).reshape(*lead, N)
 
@@ -174,11 +208,17 @@ class FeedForwardAgents(nn.Module):
     """
 
     def __init__(
-        self, n_agents: int, input_dim: int, n_actions: int, hidden: int = 64, share: bool = False
+        self,
+        n_agents: int,
+        input_dim: int,
+        n_actions: int,
+        hidden: int = 64,
+        share: bool = False,
+        id_at: int | None = None,
     ) -> None:
         super().__init__()
         groups = 1 if share else n_agents
-        self.n_agents, self.hidden = n_agents, 0
+        self.n_agents, self.hidden, self.id_at = n_agents, 0, id_at
         self.encode = GroupedLinear(groups, input_dim, hidden)
         self.middle = GroupedLinear(groups, hidden, hidden)
         self.head = GroupedLinear(groups, hidden, n_actions)
@@ -193,7 +233,7 @@ class FeedForwardAgents(nn.Module):
     def rows(self, x: Tensor) -> Tensor:
         """``x [R, N, in] -> [R, N, A]``, agent-major batched products."""
         x = x.transpose(0, 1)  # [N, R, in]
-        x = torch.relu(self.encode.grouped(x))
+        x = torch.relu(self.encode.grouped_ids(x, self.id_at))
         x = torch.relu(self.middle.grouped(x))
         return self.head.grouped(x).transpose(0, 1)
 
@@ -217,11 +257,18 @@ def agent_rows(net: AgentNet, inputs: Tensor, lengths: Tensor, rows: Tensor) -> 
 
 
 def make_agents(
-    kind: str, n_agents: int, input_dim: int, n_actions: int, hidden: int, share: bool
+    kind: str,
+    n_agents: int,
+    input_dim: int,
+    n_actions: int,
+    hidden: int,
+    share: bool,
+    id_at: int | None = None,
 ) -> AgentNet:
-    """The per-agent net of ``kind``: "gru" (the paper's) or "mlp" (feed-forward)."""
+    """The per-agent net of ``kind``: "gru" (the paper's) or "mlp" (feed-forward); ``id_at``
+    where the inputs leave out the one-hot ids that ``input_dim`` counts."""
     if kind == "gru":
-        return RecurrentAgents(n_agents, input_dim, n_actions, hidden, share)
+        return RecurrentAgents(n_agents, input_dim, n_actions, hidden, share, id_at)
     if kind == "mlp":
-        return FeedForwardAgents(n_agents, input_dim, n_actions, hidden, share)
+        return FeedForwardAgents(n_agents, input_dim, n_actions, hidden, share, id_at)
     raise ValueError(f"agent_net must be gru or mlp, got {kind!r}")

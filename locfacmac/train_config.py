@@ -48,6 +48,7 @@ from locfacmac.algorithms import FREE_PARTITION, algorithm
 from locfacmac.envs.registry import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import CONTINUOUS_LEARNERS, learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
+from locfacmac.mixer import MIXER_READS
 from locfacmac.networks import AGENT_NETS
 from locfacmac.run_logs import check_logger
 from partitioning.spec import GraphSpec, PartitionSpec
@@ -154,6 +155,10 @@ class TrainConfig:
     time_input: str = "none"
     # the actor-critic learner's critic mixers with signed weights (not monotonic in Q_i)
     monotonic_mixer: bool = True
+    # what the block mixers' hypernetworks read: "state", the global state (the paper), or
+    # "neighbourhood", the observations of N_kappa(J), whose cost per row stays linear in N
+    # (locfacmac.mixer); the on-policy learners' values read what their algorithm says
+    mixer_reads: str = "state"
     # Weighted QMIX's optimistic weighting: TD errors where the target is below the
     # estimate weigh this much (1: the plain TD loss); both learners
     optimistic_weight: float = 1.0
@@ -289,6 +294,10 @@ class TrainConfig:
             raise InvalidInput(
                 f"{name}: {self.alg} acts by the argmax of its agents' Q-values, which needs a monotonic "
                 "mixer; monotonic_mixer=false is for facmac and locfacmac"
+            )
+        if self.mixer_reads not in MIXER_READS:
+            raise InvalidInput(
+                f"{name}: mixer_reads must be one of {', '.join(MIXER_READS)}, got {self.mixer_reads!r}"
             )
         for key in ("share_params", "agent_id", "critic_last_action", "monotonic_mixer"):
             if not isinstance(getattr(self, key), bool):

@@ -189,6 +189,7 @@ CASES = [
     ([*T, "--set", "target_update_rate=0"], "target_update_rate must be above 0"),
     ([*T, "--set", "share_params=1"], "share_params must be true or false"),
     ([*T, "--set", "time_input=clock"], "time_input must be one of none, fraction, onehot"),
+    ([*T, "--set", "mixer_reads=global"], "mixer_reads must be one of state, neighbourhood, got 'global'"),
     ([*T, "--set", "profile=fast"], "profile must be one of recipe, tuned, paper, got 'fast'"),
     ([*T, "--set", "agent_net=lstm"], "agent_net must be gru or mlp"),
     ([*T, "--set", "chunk_len=-1"], "chunk_len must be a non-negative integer"),

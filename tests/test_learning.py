@@ -11,6 +11,8 @@ held to what it reaches reliably at the recipe, well above the random policy's r
 The carts run the recipe, with no setting of their own.
 """
 
+import pytest
+
 from locfacmac.envs import make_env
 from locfacmac.envs.rollout import run_policy
 from locfacmac.evaluation import evaluate
@@ -62,12 +64,14 @@ def test_qmix_learns_the_small_hallway_well_beyond_random(tmp_path):
     assert reached >= 0.6, f"qmix reached a greedy return of {reached:.3f} (random {baseline:.3f})"
 
 
-def test_two_cart_poles_at_the_recipe_triple_the_random_return(tmp_path):
+@pytest.mark.parametrize("reads", ["state", "neighbourhood"])
+def test_two_cart_poles_at_the_recipe_triple_the_random_return(tmp_path, reads):
     config = resolve_train_config(
         dict(
             env="multi_cartpole",
             env_args={"n_agents": 2},
             alg="locfacmac",
+            mixer_reads=reads,
             steps=15_000,
             log_interval=5_000,
             checkpoint_interval=15_000,

@@ -7,7 +7,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from locfacmac.mixer import BlockMixers
-from locfacmac.networks import AgentCritics, GroupedGRUCell, GroupedLinear, RecurrentAgents
+import pytest
+
+from locfacmac.networks import AgentCritics, FeedForwardAgents, GroupedGRUCell, GroupedLinear, RecurrentAgents
 from partitioning import Partition
 
 
@@ -42,6 +44,26 @@ def test_block_values_rise_with_neighbourhood_values_and_ignore_everyone_else(ca
         inside[list(members)] = True
         assert (grad[:, inside] >= 0).all()
         assert (grad[:, ~inside] == 0).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(partitions_on_graphs())
+def test_a_mixer_reading_its_neighbourhood_sees_no_other_agents_observation(case):
+    partition, graph, kappa, seed = case
+    torch.manual_seed(seed)
+    hoods = partition.neighbourhoods(graph, kappa)
+    n = partition.n_agents
+    mixers = BlockMixers(hoods, n, state_dim=3, reads="neighbourhood")
+    q = torch.randn(6, n, requires_grad=True)
+    obs = torch.randn(6, n, 3, requires_grad=True)
+    q_blocks = mixers(q, obs)  # [6, K]
+    for k, members in enumerate(hoods):
+        grad_q, grad_obs = torch.autograd.grad(q_blocks[:, k].sum(), (q, obs), retain_graph=True)
+        inside = torch.zeros(n, dtype=torch.bool)
+        inside[list(members)] = True
+        assert (grad_q[:, inside] >= 0).all() and (grad_q[:, ~inside] == 0).all()
+        assert (grad_obs[:, ~inside] == 0).all()
+        assert (grad_obs[:, inside] != 0).any()
 
 
 def test_batched_mixers_equal_a_loop_over_separate_single_block_mixers():
@@ -110,3 +132,28 @@ def test_agents_own_their_weights_unless_shared():
     critics = AgentCritics(n_agents=3, obs_dim=4, n_actions=2)
     q = critics(torch.randn(7, 3, 4), torch.nn.functional.one_hot(torch.randint(0, 2, (7, 3)), 2).float())
     assert q.shape == (7, 3)
+
+
+@pytest.mark.parametrize("share", [True, False])
+def test_an_id_row_added_is_the_one_hot_id_multiplied(share):
+    # inputs [obs 3, last action 2, id 4, time 1]: the nets given id_at read them without the id
+    torch.manual_seed(0)
+    N, at = 4, 5
+    full = torch.randn(6, 7, N, 10)
+    full[..., at : at + N] = torch.eye(N)
+    bare = torch.cat([full[..., :at], full[..., at + N :]], -1)
+    actions = torch.randn(6 * 7, N, 2)
+    for make in (
+        lambda ids: RecurrentAgents(N, 10, 2, hidden=8, share=share, id_at=ids),
+        lambda ids: FeedForwardAgents(N, 10, 2, hidden=8, share=share, id_at=ids),
+    ):
+        with_ids, plain = make(at), make(None)
+        plain.load_state_dict(with_ids.state_dict())
+        assert torch.allclose(with_ids.unroll(bare), plain.unroll(full), atol=1e-5)
+        h = with_ids.initial_state(6)
+        assert torch.allclose(with_ids(bare[:, 0], h)[0], plain(full[:, 0], h)[0], atol=1e-5)
+    with_ids = AgentCritics(N, 10, 2, hidden=8, share=share, id_at=at)
+    plain = AgentCritics(N, 10, 2, hidden=8, share=share)
+    plain.load_state_dict(with_ids.state_dict())
+    rows = (bare.reshape(-1, N, 6), full.reshape(-1, N, 10))
+    assert torch.allclose(with_ids(rows[0], actions), plain(rows[1], actions), atol=1e-5)

@@ -78,7 +78,7 @@ def test_locppo_over_one_block_is_mappo_where_the_state_is_the_observations(tmp_
 
 
 def test_a_blocks_value_reads_only_its_neighbourhood():
-    values = BlockValues(((0, 1), (2,)), obs_dim=3, state_dim=9, reads="neighbourhood", hidden=8)
+    values = BlockValues(((0, 1), (2,)), n_agents=3, obs_dim=3, state_dim=9, reads="neighbourhood", hidden=8)
     obs = torch.randn(5, 3, 3)
     moved = obs.clone()
     moved[:, 2] += 1.0  # agent 2 is in block 1's neighbourhood only

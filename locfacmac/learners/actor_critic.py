@@ -30,14 +30,15 @@ from locfacmac.learners.common import (
     Steps,
     TaskSpec,
     TrainedNets,
+    block_mixers,
     block_td_loss,
     loss_weights,
     membership,
+    mixer_states,
     straight_through_gumbel,
     td_targets,
     weighted_mean,
 )
-from locfacmac.mixer import BlockMixers
 from locfacmac.networks import AgentCritics, agent_rows, make_agents
 
 
@@ -58,17 +59,16 @@ class ActorCriticLearner:
         N, A = task.n_agents, task.action_width
         self.inputs = task.inputs(config.agent_id, config.time_input)
         self.time_limit = task.episode_limit if self.inputs.time_dim else 0  # see td_targets
-        self.policy = make_agents(config.agent_net, N, self.inputs.dim, A, config.hidden, config.share_params)
-        critic_in = self.inputs.dim if config.critic_last_action else task.obs_dim + self.inputs.time_dim
-        self.critic = AgentCritics(N, critic_in, A, config.critic_hidden, config.share_params)
-        self.mixer = BlockMixers(
-            task.neighbourhoods,
-            N,
-            task.state_dim + self.inputs.time_dim,
-            config.mixer,
-            config.mixing_embed,
-            config.hypernet_embed,
+        ids = self.inputs.id_at
+        self.policy = make_agents(
+            config.agent_net, N, self.inputs.dim, A, config.hidden, config.share_params, ids
         )
+        if config.critic_last_action:
+            self.critic = AgentCritics(N, self.inputs.dim, A, config.critic_hidden, config.share_params, ids)
+        else:
+            critic_in = task.obs_dim + self.inputs.time_dim
+            self.critic = AgentCritics(N, critic_in, A, config.critic_hidden, config.share_params)
+        self.mixer = block_mixers(task, self.inputs, config)
         for net in (self.policy, self.critic, self.mixer):
             net.to(config.device)
         common = dict(
@@ -94,8 +94,8 @@ class ActorCriticLearner:
         weights = loss_weights(batch, steps)  # None, or [V] 0/1 after the burn-in
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.taken)  # [V, N, D]
         state = steps.rows(
-            self.inputs.episode_states(batch.state, batch.start), steps.taken
-        )  # [V, S (+ time)]
+            mixer_states(self.inputs, batch, c.mixer_reads), steps.taken
+        )  # [V, S] or [V, N, D]
 
         taken = self.taken_actions(steps.rows(batch.actions, steps.taken_flat), obs.dtype)  # [V, N, A]
         q_blocks = self.mixer(self.critic(obs, taken), state)  # [V, K]
@@ -145,7 +145,7 @@ class ActorCriticLearner:
         logits = agent_rows(policy, inputs, batch.input_lengths, steps.reached)  # [R, N, A]
         chosen = self.target_actions(logits, generator)
         obs = steps.rows(self.critic_inputs(batch, inputs), steps.reached)
-        state = steps.rows(self.inputs.episode_states(batch.state, batch.start), steps.reached)
+        state = steps.rows(mixer_states(self.inputs, batch, self.config.mixer_reads), steps.reached)
         values = steps.padded(mixer(critic(obs, chosen), state))  # [B, T+1, K]
         return td_targets(batch, values, self.member, self.config, self.time_limit)
 

@@ -16,6 +16,7 @@ from torch import Tensor, nn
 from groundwork.errors import TrainingDiverged
 from locfacmac.buffer import EpisodeBatch, flat_rows
 from locfacmac.learners.inputs import InputSpec
+from locfacmac.mixer import BlockMixers
 from locfacmac.td import td_lambda_targets
 
 
@@ -73,6 +74,33 @@ class LearnerConfig:
     optimistic_weight: float  # the TD loss's weight where the target is below the estimate (1: plain)
     device: str  # where the networks live; they are initialised on the CPU first, so a seed gives the same weights anywhere
     agent_net: str  # "gru" (the paper's recurrent agents) or "mlp" (feed-forward)
+    # what the block mixers' hypernetworks read: "state" (the paper's global state) or
+    # "neighbourhood" (the observations of N_kappa(J); locfacmac.mixer)
+    mixer_reads: str
+
+
+def block_mixers(task: TaskSpec, inputs: InputSpec, config: LearnerConfig) -> BlockMixers:
+    """The learner's block mixers over ``task``'s neighbourhoods, reading what
+    ``config.mixer_reads`` names (with the time features, as the agents do)."""
+    width = task.obs_dim if config.mixer_reads == "neighbourhood" else task.state_dim
+    return BlockMixers(
+        task.neighbourhoods,
+        task.n_agents,
+        width + inputs.time_dim,
+        config.mixer,
+        config.mixing_embed,
+        config.hypernet_embed,
+        config.mixer_reads,
+    )
+
+
+def mixer_states(inputs: InputSpec, batch: EpisodeBatch, reads: str) -> Tensor:
+    """What the mixers read over the batch's runs of steps: the global state ``[B, T+1, S
+    (+ time)]``, or with ``reads`` "neighbourhood" every agent's observation ``[B, T+1, N,
+    D (+ time)]``."""
+    if reads == "neighbourhood":
+        return inputs.observations(batch.obs, batch.start)
+    return inputs.episode_states(batch.state, batch.start)
 
 
 def membership(blocks: Sequence[Sequence[int]], n_agents: int) -> Tensor:

@@ -2,7 +2,9 @@
 
 At step t an agent's recurrent net (actor or Q-network) reads its observation o_t, its
 own last action a_{t-1} one-hot (zeros at t = 0), optionally its one-hot id, and
-optionally time features of t; the critics read the same (FACMAC's ``obs_last_action``)
+optionally time features of t.  The id is never built as a tensor: the inputs leave it
+out and the nets' first layers add agent n's id row (``id_at``,
+``GroupedLinear.grouped_ids``), since a one-hot costs N numbers per agent and step; the critics read the same (FACMAC's ``obs_last_action``)
 and the block mixers read the global state with the same time features.  Time matters
 because every task here is time-limited: without a clock a critic's target is not a
 function of its inputs near the end of an episode, and a convention such as "wait, then
@@ -57,8 +59,18 @@ class InputSpec:
 
     @property
     def dim(self) -> int:
-        """Features per agent and step."""
-        return self.obs_dim + self.n_actions + (self.n_agents if self.agent_id else 0) + self.time_dim
+        """Features per agent and step, the one-hot id's included (what the nets are built for)."""
+        return self.width + (self.n_agents if self.agent_id else 0)
+
+    @property
+    def width(self) -> int:
+        """Numbers per agent and step in the tensors built here (the id left out)."""
+        return self.obs_dim + self.n_actions + self.time_dim
+
+    @property
+    def id_at(self) -> int | None:
+        """Where the one-hot id's rows lie in the nets' first layers (None without ids)."""
+        return self.obs_dim + self.n_actions if self.agent_id else None
 
     def time_features(self, t: Tensor) -> Tensor:
         """``t [...]`` integer steps -> ``[..., time_dim]`` (float32)."""
@@ -78,7 +90,7 @@ class InputSpec:
     def episodes(
         self, obs: Tensor, actions: Tensor, start: Tensor | None = None, prev: Tensor | None = None
     ) -> Tensor:
-        """Runs of steps: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, dim]``.
+        """Runs of steps: ``obs [B, T+1, N, D]``, ``actions [B, T, N]`` -> ``[B, T+1, N, width]``.
 
         Whole episodes start at t = 0 with no last action; pieces of episodes start at
         ``start [B]`` after ``prev [B, N]`` (-1 where the piece starts its episode; with
@@ -91,15 +103,13 @@ class InputSpec:
         elif prev is not None:
             last[:, 0] = F.one_hot(prev.clamp(min=0), self.n_actions).to(obs.dtype) * (prev >= 0)[..., None]
         parts = [obs, last]
-        if self.agent_id:
-            parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, T1, N, N))
         if self.time_dim:
             clock = self.clock(T1, start, obs.device).to(obs.dtype)  # [B|1, T+1, F]
             parts.append(clock[:, :, None].expand(B, T1, N, self.time_dim))
         return torch.cat(parts, -1)
 
     def step(self, obs: Tensor, last_actions: Tensor | None, t: Tensor) -> Tensor:
-        """One step while acting: ``obs [B, N, D]``, ``t [B]`` each copy's step -> ``[B, N, dim]``."""
+        """One step while acting: ``obs [B, N, D]``, ``t [B]`` each copy's step -> ``[B, N, width]``."""
         B, N, _ = obs.shape
         last = (
             obs.new_zeros(B, N, self.n_actions)
@@ -107,8 +117,6 @@ class InputSpec:
             else self.encoded(last_actions, obs.dtype)
         )
         parts = [obs, last]
-        if self.agent_id:
-            parts.append(torch.eye(N, dtype=obs.dtype, device=obs.device).expand(B, N, N))
         if self.time_dim:
             parts.append(self.time_features(t).to(obs.dtype)[:, None].expand(B, N, self.time_dim))
         return torch.cat(parts, -1)

@@ -46,6 +46,7 @@ from locfacmac.learners.common import (
     membership,
     td_targets,
 )
+from locfacmac.mixer import gather_block_features, neighbourhood_index
 from locfacmac.networks import agent_rows, make_agents
 
 VALUE_INPUTS = ("neighbourhood", "state")  # what a block's value reads: the algorithm's mixer
@@ -75,20 +76,18 @@ class BlockValues(nn.Module):
     def __init__(
         self,
         neighbourhoods: tuple[tuple[int, ...], ...],
+        n_agents: int,
         obs_dim: int,
         state_dim: int,
         reads: str,
         hidden: int,
     ) -> None:
         super().__init__()
-        K, widest = len(neighbourhoods), max(len(h) for h in neighbourhoods)
+        K = len(neighbourhoods)
         self.reads = reads
-        # each block's agents, then -1: the all-zero agent appended to the observations
-        index = torch.full((K, widest), -1, dtype=torch.long)
-        for k, agents in enumerate(neighbourhoods):
-            index[k, : len(agents)] = torch.tensor(agents)
+        index = neighbourhood_index(neighbourhoods, n_agents)
         self.register_buffer("index", index, persistent=False)
-        width = state_dim if reads == "state" else widest * obs_dim
+        width = state_dim if reads == "state" else index.shape[1] * obs_dim
         self.net = make_agents("mlp", K, width, 1, hidden, share=False)
 
     def forward(self, obs: Tensor, state: Tensor) -> Tensor:
@@ -96,8 +95,7 @@ class BlockValues(nn.Module):
         if self.reads == "state":
             x = state[:, None].expand(-1, K, -1)
         else:
-            padded = torch.cat([obs, obs.new_zeros(obs.shape[0], 1, obs.shape[-1])], 1)
-            x = padded[:, self.index].flatten(2)  # [R, K, widest * D]
+            x = gather_block_features(obs, self.index).transpose(0, 1)  # [R, K, widest * D]
         return self.net.rows(x).squeeze(-1)
 
 
@@ -159,11 +157,18 @@ class OnPolicyLearner:
         self.inputs = task.inputs(config.agent_id, config.time_input)
         self.time_limit = task.episode_limit if self.inputs.time_dim else 0  # see td_targets
         self.policy = make_agents(
-            config.agent_net, N, self.inputs.dim, task.action_width, config.hidden, config.share_params
+            config.agent_net,
+            N,
+            self.inputs.dim,
+            task.action_width,
+            config.hidden,
+            config.share_params,
+            self.inputs.id_at,
         )
         time = self.inputs.time_dim
         self.values = BlockValues(
             task.neighbourhoods,
+            N,
             task.obs_dim + time,
             task.state_dim + time,
             config.mixer,

@@ -19,12 +19,13 @@ from locfacmac.learners.common import (
     Steps,
     TaskSpec,
     TrainedNets,
+    block_mixers,
     block_td_loss,
     loss_weights,
     membership,
+    mixer_states,
     td_targets,
 )
-from locfacmac.mixer import BlockMixers
 from locfacmac.networks import make_agents
 
 
@@ -48,15 +49,9 @@ class ValueLearner:
             task.n_actions,
             config.hidden,
             config.share_params,
+            self.inputs.id_at,
         )
-        self.mixer = BlockMixers(
-            task.neighbourhoods,
-            task.n_agents,
-            task.state_dim + self.inputs.time_dim,
-            config.mixer,
-            config.mixing_embed,
-            config.hypernet_embed,
-        )
+        self.mixer = block_mixers(task, self.inputs, config)
         self.policy.to(config.device), self.mixer.to(config.device)
         self.nets = TrainedNets(
             {"policy": self.policy, "mixer": self.mixer},
@@ -74,7 +69,7 @@ class ValueLearner:
         inputs = self.inputs.episodes(
             batch.obs, batch.actions, batch.start, batch.prev_action
         )  # [B, T+1, N, in]
-        states = self.inputs.episode_states(batch.state, batch.start)  # [B, T+1, S (+ time)]
+        states = mixer_states(self.inputs, batch, c.mixer_reads)  # [B, T+1, S] or [B, T+1, N, D]
         q_all = self.policy.unroll(inputs, batch.input_lengths)  # [B, T+1, N, A]
         actions = steps.rows(batch.actions, steps.taken_flat)  # [V, N]
         chosen = steps.rows(q_all, steps.taken).gather(-1, actions[..., None]).squeeze(-1)  # [V, N]
@@ -93,7 +88,7 @@ class ValueLearner:
         greedy = steps.rows(q_online, steps.reached).argmax(-1, keepdim=True)  # [R, N, 1]
         q_target = steps.rows(target["policy"].unroll(inputs, batch.input_lengths), steps.reached)
         q_next = q_target.gather(-1, greedy).squeeze(-1)  # [R, N]
-        states = steps.rows(self.inputs.episode_states(batch.state, batch.start), steps.reached)
+        states = steps.rows(mixer_states(self.inputs, batch, self.config.mixer_reads), steps.reached)
         values = steps.padded(target["mixer"](q_next, states))  # [B, T+1, K]
         return td_targets(batch, values, self.member, self.config, self.time_limit)
 
