@@ -43,6 +43,29 @@ def test_the_bcn_reference_covers_most_landmarks_most_of_the_time():
     assert found.mean > 7 * random_return("bcn", {}, episodes=128).mean
 
 
+# the scale issue's large tasks: 48 agents of the hallway in 20 groups, 100 carts, bcn 10 x 10
+HALLWAY_48 = [[3 * g, 3 * g + 1, 3 * g + 2] for g in range(8)] + [[24 + 2 * g, 25 + 2 * g] for g in range(12)]
+
+
+@pytest.mark.parametrize(
+    ("name", "args", "reference", "edges"),
+    [
+        ("hallway", {"groups": HALLWAY_48}, 20, 8 * 3 + 12 * 1),  # every pair inside a group
+        ("multi_cartpole", {"n_agents": 100}, 100 * 300, 99),  # the line
+        ("bcn", {"rows": 10, "cols": 10}, None, 2 * 10 * 9 + 2 * 9 * 9),  # rows, columns, diagonals
+    ],
+)
+def test_the_large_tasks_bring_their_reference_and_true_graph(name, args, reference, edges):
+    env = make_env(name, num_envs=2, **args)
+    assert env.n_agents in (48, 100) and env.true_graph().number_of_edges() == edges
+    found = reference_return(name, args, episodes=32)
+    if reference is not None:
+        assert found.mean == reference
+    else:  # each robot covers its landmark most of the time, far above random play
+        assert 0.8 * 100 * 50 <= found.mean <= 100 * 50
+        assert found.mean > 5 * random_return(name, args, episodes=32).mean
+
+
 def test_envs_reference_prints_the_mean_first_then_its_interval(capsys):
     main(["envs", "reference", "--env", "multi_cartpole", "--env-arg", "n_agents=3", "--episodes", "16"])
     first = capsys.readouterr().out.splitlines()[0]
