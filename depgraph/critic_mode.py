@@ -160,13 +160,20 @@ def row_weights(view: PairView, steps: Steps, n_pairs: int, n_critics: int) -> T
 
 @torch.no_grad()
 def pair_targets(
-    run: Run, target: torch.nn.Module, batch: EpisodeBatch, steps: Steps, view: PairView, policy: str
+    run: Run,
+    target: torch.nn.Module,
+    batch: EpisodeBatch,
+    steps: Steps,
+    view: PairView,
+    policy: str,
+    stop_at_end: bool = True,
 ) -> Tensor:
     """``y [P, V]``: agent i's local reward plus the discounted target q_i^j at the next
     step, where i and j take their independent learners' greedy actions (``policy``
     "greedy"; a ghost takes its own episode's) or the mean over all their action pairs
     ("uniform": the value of uniformly random play, expected SARSA; on uniform data it is
-    on-policy and needs no learner)."""
+    on-policy and needs no learner).  Without ``stop_at_end`` the episode's end is
+    bootstrapped through, as a truncation is."""
     after = steps.taken + 1  # the step after each taken one, same episode
     seen_next = Steps.rows(view.seen, after)
     pairs = target.pairs
@@ -179,6 +186,8 @@ def pair_targets(
         index = g.index_select(1, pairs[:, 0]).t() * A + g.index_select(1, pairs[:, 1]).t()  # [P, V]
         nxt = q_next.reshape(*q_next.shape[:2], A * A).gather(-1, index[..., None]).squeeze(-1)  # [P, V]
     rewards = Steps.rows(batch.rewards, steps.taken_flat).index_select(1, pairs[:, 0]).t()  # [P, V]
+    if not stop_at_end:
+        return rewards + run.config.gamma * nxt
     keep = 1 - Steps.rows(batch.terminated, steps.taken_flat)[None, :]
     return rewards + run.config.gamma * keep * nxt
 
@@ -256,7 +265,9 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
                 view = pair_view(batch, inputs, run, config)
                 rows = Steps.rows(view.seen, steps.taken)  # [V, N', in]
                 actions = Steps.rows(view.acted, steps.taken_flat)  # [V, N'] or [V, N', D]
-                targets = pair_targets(run, target, batch, steps, view, config.pair_policy)
+                targets = pair_targets(
+                    run, target, batch, steps, view, config.pair_policy, config.pair_stop_at_end
+                )
                 weights = row_weights(view, steps, pairs.shape[0], critic_pairs.shape[0])
                 loss = pair_td_loss(critics.taken(rows, actions), targets, weights)
                 optimiser.zero_grad(set_to_none=True)

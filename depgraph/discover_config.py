@@ -64,6 +64,11 @@ class DiscoverConfig:
     pair_target_rate: float  # the pair critics' soft target update; default: the learners' 0.01
     pair_policy: str = "greedy"  # next actions in the pair target: "greedy" (the learners') or "uniform"
     pair_last_action: bool = True  # the pair critics also see each agent's last action (False: observations)
+    # false: the pair targets bootstrap through the episode's end as through a truncation.  A
+    # diagnostic: where the team's episode ends when its last agent does, agent j's action can
+    # end i's episode, so it moves i's target wherever i's value after its own end is not
+    # exactly 0, a path that a placebo's ghost lacks (BENCHMARKS.md, "the critics' floor")
+    pair_stop_at_end: bool = True
     xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
     xi_checkpoints: int = 1  # xi is averaged over this many points evenly spread over the second half
     # share of the replay kept for episodes in which some agent was rewarded (0: a plain ring);
@@ -113,6 +118,8 @@ class DiscoverConfig:
                 f"discover: rollout_repeats must be at least 2 (the noise floor compares two halves of the "
                 f"worlds), got {self.rollout_repeats}"
             )
+        if not isinstance(self.pair_stop_at_end, bool):
+            raise InvalidInput(f"discover: pair_stop_at_end must be true or false, got {self.pair_stop_at_end!r}")
         if not isinstance(self.critic_floor, bool):
             raise InvalidInput(f"discover: critic_floor must be true or false, got {self.critic_floor!r}")
         if self.critic_floor and self.batch_size < 2 and self.mode != "rollout":

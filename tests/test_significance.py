@@ -4,16 +4,20 @@ tasks where nothing depends on anything."""
 
 import csv
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import torch
 
+from depgraph.critic_mode import PairView, pair_targets
 from depgraph.discover_config import discover_config
 from depgraph.discovery import discover
 from depgraph.graph import class_ratio, symmetrise
 from depgraph.report import discovered_graph, one_class
 from depgraph.significance import PairSums, evidence_from, holm, placebo_evidence
+from locfacmac.buffer import EpisodeBatch
+from locfacmac.learners.common import Steps
 from studies.cli import main
 
 
@@ -80,6 +84,29 @@ def test_each_episodes_ghosts_come_from_another_episode_at_least_as_long_but_the
     assert (other != torch.arange(6)).all() and len(set(other.tolist())) >= 5
     longest = int(torch.argmax(lengths))
     assert all(lengths[other[b]] >= lengths[b] for b in range(6) if b != longest)
+
+
+def test_the_pair_targets_stop_at_the_episodes_end_unless_told_to_bootstrap_through_it():
+    # one episode of 2 steps ending in termination, 2 agents; the next value is 10 everywhere
+    mask = torch.ones(1, 2)
+    batch = EpisodeBatch(
+        obs=torch.zeros(1, 3, 2, 1),
+        state=torch.zeros(1, 3, 1),
+        actions=torch.zeros(1, 2, 2, dtype=torch.long),
+        rewards=torch.tensor([[[1.0, 2.0], [3.0, 4.0]]]),
+        terminated=torch.tensor([[0.0, 1.0]]),
+        mask=mask,
+    )
+    target = SimpleNamespace(
+        pairs=torch.tensor([[0, 1], [1, 0]]), uniform_value=lambda x, g: torch.full((2, 2), 10.0)
+    )
+    run = SimpleNamespace(generator=None, config=SimpleNamespace(gamma=0.5))
+    steps = Steps.of(mask)
+    view = PairView(batch.obs, batch.actions, None, None)
+    stop = pair_targets(run, target, batch, steps, view, "uniform")
+    through = pair_targets(run, target, batch, steps, view, "uniform", stop_at_end=False)
+    assert stop.tolist() == [[1 + 5.0, 3.0], [2 + 5.0, 4.0]]  # [pairs, steps]: the end cuts the bootstrap
+    assert through.tolist() == [[1 + 5.0, 3 + 5.0], [2 + 5.0, 4 + 5.0]]
 
 
 def test_otsus_classes_are_compared_by_their_geometric_means():
