@@ -119,7 +119,9 @@ class DiscoverConfig:
                 f"worlds), got {self.rollout_repeats}"
             )
         if not isinstance(self.pair_stop_at_end, bool):
-            raise InvalidInput(f"discover: pair_stop_at_end must be true or false, got {self.pair_stop_at_end!r}")
+            raise InvalidInput(
+                f"discover: pair_stop_at_end must be true or false, got {self.pair_stop_at_end!r}"
+            )
         if not isinstance(self.critic_floor, bool):
             raise InvalidInput(f"discover: critic_floor must be true or false, got {self.critic_floor!r}")
         if self.critic_floor and self.batch_size < 2 and self.mode != "rollout":

@@ -239,7 +239,9 @@ def add_train_parser(commands: Any) -> None:
         "metrics.csv, checkpoint.pt, final.pt (the last weights) and best.pt (the best greedy test's) into --out.",
     )
     add_env_options(train, seed=False, required=False)
-    train.add_argument("--alg", help="iql, vdn, qmix, lomaq, facmac or locfacmac (default locfacmac)")
+    train.add_argument(
+        "--alg", help="iql, vdn, qmix, lomaq, facmac, locfacmac, ippo, mappo or locppo (default locfacmac)"
+    )
     train.add_argument(
         "--partition",
         metavar="SPEC",

@@ -2,13 +2,12 @@
 against plain per-agent and per-block loops."""
 
 import networkx as nx
+import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from locfacmac.mixer import BlockMixers
-import pytest
-
 from locfacmac.networks import AgentCritics, FeedForwardAgents, GroupedGRUCell, GroupedLinear, RecurrentAgents
 from partitioning import Partition
 
