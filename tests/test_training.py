@@ -2,6 +2,7 @@
 
 import csv
 import json
+import math
 import os
 import signal
 import subprocess
@@ -172,6 +173,16 @@ def test_same_seed_same_metrics_and_another_seed_differs(tmp_path, alg):
     a, b, c = (metrics_without_timing(tmp_path / n / "metrics.csv") for n in "abc")
     assert a == b
     assert a != c
+
+
+@pytest.mark.parametrize("alg", ["lomaq", "locfacmac"])
+def test_mixers_reading_their_neighbourhoods_train_and_differ_from_those_reading_the_state(tmp_path, alg):
+    train_cli(tmp_path / "a", "--set", 'mixer_reads="neighbourhood"', alg=alg)
+    train_cli(tmp_path / "b", "--set", 'mixer_reads="neighbourhood"', alg=alg)
+    train_cli(tmp_path / "c", alg=alg)
+    a, b, c = (metrics_without_timing(tmp_path / n / "metrics.csv") for n in "abc")
+    assert a == b and a != c
+    assert all(math.isfinite(float(row["critic_loss"])) for row in a if row["critic_loss"])
 
 
 @pytest.mark.parametrize("alg", ["locfacmac", "locppo"])
