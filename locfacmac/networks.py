@@ -13,6 +13,15 @@ import torch
 from torch import Tensor, nn
 
 
+def grouped_product(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+    """``x [G, M, in] @ weight [G', in, out] + bias [G', out]`` per group, where G' is G or
+    1 (weights shared by every group: one product over all G * M rows)."""
+    if weight.shape[0] == 1 and x.shape[0] != 1:
+        G, M = x.shape[:2]
+        return grouped_product(x.reshape(1, G * M, x.shape[-1]), weight, bias).view(G, M, -1)
+    return torch.baddbmm(bias[:, None], x, weight)
+
+
 class GroupedLinear(nn.Module):
     """``G`` independent linear layers applied at once: ``[..., G, in] -> [..., G, out]``.
 
@@ -37,10 +46,7 @@ class GroupedLinear(nn.Module):
     def grouped(self, x: Tensor) -> Tensor:
         """The same map on group-major input ``[G, M, in] -> [G, M, out]``: one ``baddbmm``,
         with no permutes, which is what long unrolls and their backward passes want."""
-        if self.weight.shape[0] == 1 and x.shape[0] != 1:  # shared weights
-            G, M = x.shape[:2]
-            return self.grouped(x.reshape(1, G * M, x.shape[-1])).view(G, M, -1)
-        return torch.baddbmm(self.bias[:, None], x, self.weight)
+        return grouped_product(x, self.weight, self.bias)
 
     def grouped_ids(self, x: Tensor, id_at: int | None) -> Tensor:
         """:meth:`grouped` on agent-major input ``[N, M, in - N]`` that leaves out the agents'
@@ -54,11 +60,7 @@ class GroupedLinear(nn.Module):
         ids = W[:, id_at : id_at + N]  # [G, N, out]
         agents = torch.arange(N, device=W.device)
         own = ids[0] if W.shape[0] == 1 else ids[agents, agents]  # [N, out]: agent n's id row
-        if W.shape[0] == 1:
-            out = torch.addmm(self.bias, x.reshape(-1, x.shape[-1]), rest[0]).view(N, x.shape[1], -1)
-        else:
-            out = torch.baddbmm(self.bias[:, None], x, rest)
-        return out + own[:, None]
+        return grouped_product(x, rest, self.bias) + own[:, None]
 
     def shared_input(self, x: Tensor) -> Tensor:
         """All ``G`` maps of one input ``x [R, in] -> [G, R, out]``, as one matrix product
