@@ -1,4 +1,4 @@
-"""`locfac train` side by side with BenchMARL on VMAS navigation, at equal wall time.
+"""`locfac train` side by side with BenchMARL on a VMAS task, at equal wall time.
 
 Every run gets ``--seconds`` of wall time and one thread (``OMP_NUM_THREADS=1``,
 ``threads=1``); ``--parallel`` of them (2) run at a time, a queue starting the next as one
@@ -7,8 +7,13 @@ episodes every 12,000 env steps.  For every run it prints the best and the last 
 return per agent, the env steps, and the run's own wall time (start-up excluded on both
 sides) to the first test at ``--target`` per agent; then the medians over seeds.
 
-The task is BenchMARL's own ``vmas/navigation`` config: 3 agents, 100 steps, collisions on,
-one goal per agent, ``shared_rew`` false.  BenchMARL is not a dependency: install it in a
+The task (``--task``) is one of BenchMARL's own VMAS task configs, with the same settings on
+our side (:data:`TASKS`): ``vmas/navigation`` (the default: 3 agents, 100 steps, collisions
+on, one goal per agent, ``shared_rew`` false) or ``vmas/balance`` (4 agents carry a package
+up to a goal, 100 steps; one reward shared by the team, which we split evenly and BenchMARL
+gives every agent whole, so a return "per agent" is the team's there).  ``outcomes.json``
+keeps every run's tests (env steps, wall time, return per agent), so a time to another
+return can be read off later.  BenchMARL is not a dependency: install it in a
 virtual environment of its own and pass its interpreter (BENCHMARKS.md, "Learning out of
 the box"):
 
@@ -19,7 +24,7 @@ the box"):
         --runs benchmarl:mappo locfac:continuous locfac:discrete --seeds 0 1 2 --out /tmp/peer
 
 ``benchmarl:ALG`` is BenchMARL's ``ALG`` at its defaults (60 copies per worker);
-``locfac:ACTIONS`` is ``locfac train --env vmas/navigation`` at the default recipe with
+``locfac:ACTIONS`` is ``locfac train --env TASK`` at the default recipe with
 continuous or discrete actions; ``--locfac-arg`` appends to every ``locfac train``
 (``--locfac-arg=--alg --locfac-arg=facmac``).
 """
@@ -38,11 +43,35 @@ import yaml
 
 from benchmarks.run_queue import Job, run_queue
 
-N_AGENTS = 3
+
+@dataclass(frozen=True)
+class Task:
+    env_args: tuple[tuple[str, str], ...]  # ours, as --env-arg values: BenchMARL's task config
+    shared: bool  # one team reward: BenchMARL gives it to every agent, we split it evenly
+    target: float  # the return per agent to time, by default
+
+    @property
+    def n_agents(self) -> int:
+        return int(dict(self.env_args)["n_agents"])
+
+
+TASKS = {
+    "vmas/navigation": Task((("n_agents", "3"), ("max_steps", "100")), False, 0.8),
+    "vmas/balance": Task(
+        (
+            ("n_agents", "4"),
+            ("max_steps", "100"),
+            ("random_package_pos_on_line", "true"),
+            ("package_mass", "5"),
+            ("rewards", '"shared"'),
+        ),
+        True,
+        40.0,  # about 90% of what BenchMARL's MAPPO reached there in 540 s (BENCHMARKS.md)
+    ),
+}
 # BenchMARL's algorithms that act in continuous actions here (its prefer_continuous_actions)
 BENCHMARL_CONTINUOUS = ("mappo", "ippo", "maddpg", "iddpg", "masac", "isac")
 EVAL_EVERY = 12_000
-TASK_ARGS = ["--env", "vmas/navigation", "--env-arg", f"n_agents={N_AGENTS}", "--env-arg", "max_steps=100"]
 
 
 @dataclass
@@ -57,11 +86,12 @@ class Outcome:
     wall_s_to_target: float | None  # the run's own clock at its first test at the target
     tests: int
     steps_per_s: float  # env steps per second of the run's own clock, tests included
+    points: list[tuple[int, float, float]]  # every test: env steps, wall time, return per agent
 
 
-def benchmarl_command(python: str, alg: str, seed: int, out: Path) -> list[str]:
+def benchmarl_command(python: str, alg: str, task: str, seed: int, out: Path) -> list[str]:
     return [
-        python, "-m", "benchmarl.run", f"algorithm={alg}", "task=vmas/navigation", f"seed={seed}",
+        python, "-m", "benchmarl.run", f"algorithm={alg}", f"task={task}", f"seed={seed}",
         "experiment.loggers=[csv]", "experiment.render=false",
         "experiment.on_policy_n_envs_per_worker=60", "experiment.off_policy_n_envs_per_worker=60",
         f"experiment.evaluation_interval={EVAL_EVERY}", "experiment.evaluation_episodes=32",
@@ -69,8 +99,10 @@ def benchmarl_command(python: str, alg: str, seed: int, out: Path) -> list[str]:
     ]  # fmt: skip
 
 
-def locfac_command(actions: str, seed: int, out: Path, extra: list[str]) -> list[str]:
-    command = [sys.executable, "-m", "studies.cli", "train", *TASK_ARGS, "--steps", "100000000"]
+def locfac_command(task: str, actions: str, seed: int, out: Path, extra: list[str]) -> list[str]:
+    command = [sys.executable, "-m", "studies.cli", "train", "--env", task, "--steps", "100000000"]
+    for key, value in TASKS[task].env_args:
+        command += ["--env-arg", f"{key}={value}"]
     if actions == "continuous":
         command += ["--env-arg", 'actions="continuous"']
     return command + [
@@ -99,6 +131,7 @@ def outcome(side: str, alg: str, actions: str, seed: int, points: list, target: 
         first_at(points, target),
         len(points),
         points[-1][0] / points[-1][1],
+        points,
     )
 
 
@@ -119,11 +152,13 @@ def benchmarl_points(out: Path) -> list[tuple[int, float, float]]:
     return [(int(frames[i]), wall[i], returns[i]) for i in sorted(returns) if i in frames and i in wall]
 
 
-def locfac_points(out: Path) -> list[tuple[int, float, float]]:
+def locfac_points(out: Path, task: Task) -> list[tuple[int, float, float]]:
+    """Our tests; the team's return over its agents, unless one reward is the team's."""
     with open(out / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
+    per = 1 if task.shared else task.n_agents
     return [
-        (int(r["t_env"]), float(r["wall_s"]), float(r["test_return_mean"]) / N_AGENTS)
+        (int(r["t_env"]), float(r["wall_s"]), float(r["test_return_mean"]) / per)
         for r in rows
         if r.get("test_return_mean")
     ]
@@ -139,9 +174,9 @@ class Run:
         folder = args.out / f"{self.side}-{self.what}-seed{self.seed}"
         if self.side == "benchmarl":
             (folder / "out").mkdir(parents=True)  # BenchMARL wants its save folder to exist
-            argv = benchmarl_command(args.benchmarl_python, self.what, self.seed, folder / "out")
+            argv = benchmarl_command(args.benchmarl_python, self.what, args.task, self.seed, folder / "out")
         else:
-            argv = locfac_command(self.what, self.seed, folder / "out", args.locfac_arg)
+            argv = locfac_command(args.task, self.what, self.seed, folder / "out", args.locfac_arg)
         return Job(folder.name, tuple(argv), folder)
 
 
@@ -185,10 +220,13 @@ def main() -> None:
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--seconds", type=float, default=540.0)
     parser.add_argument("--parallel", type=int, default=2, help="runs at a time (one thread each)")
-    parser.add_argument("--target", type=float, default=0.8, help="return per agent to time")
+    parser.add_argument("--task", choices=sorted(TASKS), default="vmas/navigation")
+    parser.add_argument("--target", type=float, help="return per agent to time (default: the task's)")
     parser.add_argument("--locfac-arg", action="append", default=[], help="appended to locfac train")
     parser.add_argument("--out", type=Path, required=True, help="a folder that does not exist yet")
     args = parser.parse_args()
+    if args.target is None:
+        args.target = TASKS[args.task].target
     kinds = [kind.split(":") for kind in args.runs]
     for kind in kinds:
         if len(kind) != 2 or kind[0] not in ("benchmarl", "locfac"):
@@ -207,7 +245,7 @@ def main() -> None:
             o = outcome("benchmarl", run.what, actions, run.seed, benchmarl_points(out), args.target)
         else:
             alg = yaml.safe_load((out / "config.yaml").read_text())["alg"]
-            o = outcome("locfac", alg, run.what, run.seed, locfac_points(out), args.target)
+            o = outcome("locfac", alg, run.what, run.seed, locfac_points(out, TASKS[args.task]), args.target)
         outcomes.append(o)
         print(show(o, args.target), flush=True)
     (args.out / "outcomes.json").write_text(json.dumps([asdict(o) for o in outcomes], indent=1))

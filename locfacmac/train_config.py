@@ -70,9 +70,11 @@ PROFILES = ("recipe", "tuned", "paper")
 # 1,000 env steps (short early episodes get few updates; at 20 per 1,000 discrete
 # navigation reached 0.18 per agent at best in 100k steps, random play -0.44), a faster
 # critic and exploration annealed over 30k steps.  Monotonic critic mixers: signed ones
-# left continuous bcn at random play.  An env's own train_defaults still set what belongs
-# to the task (its episode limit, its copies).  A user who sets updates_per_iteration
-# alone gets that loop (updates_per_kstep 0).
+# left continuous bcn at random play and discrete navigation at 0.37 per agent (0.90), yet
+# the 2 x 2 hallway needs them: with monotonic ones its tuned profile stays at "everyone
+# walks" on 5 of 5 seeds (BENCHMARKS.md, "The recipe on the built-in envs").  An env's
+# own train_defaults still set what belongs to the task (its episode limit, its copies).
+# A user who sets updates_per_iteration alone gets that loop (updates_per_kstep 0).
 RECIPE: dict[str, Any] = {
     "agent_net": "mlp",
     "share_params": True,
