@@ -186,10 +186,9 @@ def pair_targets(
         index = g.index_select(1, pairs[:, 0]).t() * A + g.index_select(1, pairs[:, 1]).t()  # [P, V]
         nxt = q_next.reshape(*q_next.shape[:2], A * A).gather(-1, index[..., None]).squeeze(-1)  # [P, V]
     rewards = Steps.rows(batch.rewards, steps.taken_flat).index_select(1, pairs[:, 0]).t()  # [P, V]
-    if not stop_at_end:
-        return rewards + run.config.gamma * nxt
-    keep = 1 - Steps.rows(batch.terminated, steps.taken_flat)[None, :]
-    return rewards + run.config.gamma * keep * nxt
+    if stop_at_end:
+        nxt = nxt * (1 - Steps.rows(batch.terminated, steps.taken_flat)[None, :])
+    return rewards + run.config.gamma * nxt
 
 
 def pair_critics(run: Run, pairs: Tensor, in_dim: int, config: DiscoverConfig) -> torch.nn.Module:
