@@ -6,7 +6,9 @@ per algorithm and per partition, the return table (the absolute metric, ``best.p
 re-evaluated, as the headline, with the final return beside it), Loc-FACMAC's improvement
 over each baseline in percent with the probability of improvement, and the partition
 ablation (headline return against number of blocks and against training time), and the
-paper's claims checked on these runs (``studies.claims``, also ``claims.csv``).  A short
+paper's claims checked on these runs (``studies.claims``, also ``claims.csv``).  A study that
+runs an env at several team sizes also gets the locality dividend (``studies.scaling``,
+``scaling.csv``): each algorithm's share of the reference against N.  A short
 summary generated from the numbers closes each section.  Curves are written as PNG and
 SVG; the rest as PNG.
 """
@@ -27,25 +29,18 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 
 from groundwork.files import atomic_path, write_text
-from locfacmac.envs.drawing import colour, new_figure
+from locfacmac.envs.drawing import colour, new_figure, save_figure
 from studies.cell_run import ABSOLUTE_FACTOR, read_result
 from studies.cells import Cell
 from studies.claims import CLAIM_COLUMNS, claim_lines, paper_claims
 from studies.report_html import write_html
 from studies.results import HEADLINE, best_of, comparisons, csv_text, fmt, read_curve
+from studies.scaling import COLUMNS as SCALING_COLUMNS
+from studies.scaling import dividend_section
 from studies.stats import bootstrap_mean_band
 from studies.study_config import StudyConfig
 
 POINTS = 40  # curve grid
-
-
-def save(fig, path: Path, svg: bool = False) -> list[Path]:
-    paths = [path] + ([path.with_suffix(".svg")] if svg else [])
-    for p in paths:
-        with atomic_path(p) as tmp:
-            # tight: a legend beside the axes keeps long variant names whole
-            fig.savefig(tmp, format=p.suffix.lstrip("."), dpi=100, bbox_inches="tight")
-    return paths
 
 
 def variant_curves(out: Path, cells: list[Cell], variant: str, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -78,7 +73,7 @@ def draw_curves(out: Path, cells: list[Cell], variants: list[str], path: Path, t
     ax.set_title(f"{title}\nmean over seeds, 95% bootstrap band", fontsize=9)
     if ax.get_legend_handles_labels()[0]:  # every cell of these variants may have failed
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    return save(fig, path, svg=True)
+    return save_figure(fig, path, svg=True)
 
 
 def draw_partitions(
@@ -103,7 +98,7 @@ def draw_partitions(
         ax.set_title(f"{label}\n{len(blocks)} blocks", fontsize=8)
         ax.axis("off")
     fig.suptitle(title, fontsize=9)
-    return save(fig, path)
+    return save_figure(fig, path)
 
 
 def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[Path]:
@@ -134,7 +129,7 @@ def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[P
     if left.get_legend_handles_labels()[0]:
         left.legend(fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=9)
-    return save(fig, path)
+    return save_figure(fig, path)
 
 
 def steps_text(value: float) -> str:
@@ -344,6 +339,10 @@ def write_report(
         every_claim += claims
         lines += env_section(out, study, entry.key, env_cells, env_rows, env_table, claims)
     write_text(out / "claims.csv", csv_text(every_claim, CLAIM_COLUMNS))
+    dividend, scaling = dividend_section(out, cells, rows, table)
+    if dividend:
+        lines += dividend
+        write_text(out / "scaling.csv", csv_text(scaling, SCALING_COLUMNS))
     failed = [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
     if failed:
         lines += ["## Failed cells", "", *failed, ""]
@@ -365,6 +364,7 @@ def copy_report(out: Path, dest: Path) -> Path:
         "aggregates.csv",
         "comparisons.csv",
         "claims.csv",
+        "scaling.csv",
         "marl_eval.json",
         "cells.csv",
     ]

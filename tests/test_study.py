@@ -297,9 +297,16 @@ def test_every_preset_loads_and_expands(tmp_path):
 
     external = {"vmas-navigation", "vmas-dispersion", "mpe2-simple-spread"}
     continuous = {"multi_cartpole-continuous", "bcn-continuous"}
-    assert {"quick", "hallway", "multi_cartpole", "bcn", "ablation-hallway", *external, *continuous} <= set(
-        preset_names()
-    )
+    assert {
+        "quick",
+        "hallway",
+        "multi_cartpole",
+        "bcn",
+        "ablation-hallway",
+        "scale",
+        *external,
+        *continuous,
+    } <= set(preset_names())
     for name in preset_names():
         study = load_study(preset=name)
         for entry in study.envs:

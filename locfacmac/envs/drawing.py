@@ -25,6 +25,16 @@ def new_figure(width: float, height: float, dpi: int = 80) -> Figure:
     return fig
 
 
+def save_figure(fig: Figure, path: Path, svg: bool = False) -> list[Path]:
+    """Write ``fig`` atomically as ``path`` (its suffix names the format), and beside it as SVG."""
+    paths = [path] + ([path.with_suffix(".svg")] if svg else [])
+    for p in paths:
+        with atomic_path(p) as tmp:
+            # tight: a legend beside the axes keeps long names whole
+            fig.savefig(tmp, format=p.suffix.lstrip("."), dpi=100, bbox_inches="tight")
+    return paths
+
+
 def figure_to_array(fig: Figure) -> np.ndarray:
     """Draw ``fig`` and return its pixels ``[H, W, 3]`` (uint8)."""
     canvas = fig.canvas
