@@ -4,13 +4,15 @@ Each (size, variant) cell is a real ``train()`` run of ``--steps`` env steps (gr
 and checkpoints included) in a fresh subprocess, so its peak RSS is its own; cells run one
 after the other, so their ratios are measured on the same machine in the same run.  A
 variant is ``ALG:READS``, the algorithm and what its block mixers read (``state``, the
-paper's global state, or ``neighbourhood``, the observations of N_kappa(J)).  The last
+paper's global state, or ``neighbourhood``, the observations of N_kappa(J)), both at 64
+pieces per update, or ``recipe``: the default recipe's own choice for a team of that
+size (fewer pieces and neighbourhood reads above 12 agents).  The last
 column divides each cell's seconds per agent-step by the smallest team's in the same
 variant: the issue's goal is that it does not grow with N.  ``--profile`` adds each
 cell's heaviest functions by own time (cProfile), the record of what dominates.
 
     python -m benchmarks.team_scale --env multi_cartpole --sizes 6 12 24 48 100 \\
-        --variants locfacmac:state locfacmac:neighbourhood facmac:state --steps 12000
+        --variants locfacmac:state locfacmac:neighbourhood locfacmac:recipe facmac:state --steps 12000
 
 Sizes are carts for multi_cartpole and the side of the square grid for bcn.
 """
@@ -53,8 +55,9 @@ def one_cell(env: str, size: int, variant: str, steps: int, threads: int, profil
             "log_interval": steps,
             "checkpoint_interval": steps,
             "logger": "none",
-            # left out for the paper's "state", so the script also times a tree from before the setting
-            **({"mixer_reads": reads} if reads != "state" else {}),
+            # "recipe": what `locfac train` picks at this N (locfacmac.train_config.recipe_for_team);
+            # otherwise these reads at the 64 pieces of a small team's recipe
+            **({} if reads == "recipe" else {"mixer_reads": reads, "batch_size": 64}),
         }
     )
     profiler = cProfile.Profile() if profile else None

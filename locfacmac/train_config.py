@@ -87,6 +87,32 @@ RECIPE: dict[str, Any] = {
     "epsilon_anneal_steps": 30_000,
     "monotonic_mixer": True,
 }
+# The recipe for large teams (BENCHMARKS.md, "Locality at scale").  Its 64 pieces carry
+# 64 x N agent-rows into every update, so at a fixed replay ratio the work per env step
+# grows with N; above RECIPE_TEAM agents the pieces per update shrink to keep the 64
+# pieces of a 12-agent team's agent-rows (down to 8 pieces), the block mixers read their
+# neighbourhood's observations instead of the global state (whose size grows with N, in
+# each of the N mixers), and the replay holds as many agent-steps as a 12-agent team's
+# (5,000 episodes of 100 carts would hold about 7.8 GB).  At 48 carts 16 pieces reached
+# 90% of the reference at 60k steps, where 64 had reached 72% at 125k in the same wall
+# time; at 100 carts training runs at 147 env steps/s against 23.  Teams of 12 or fewer
+# keep RECIPE.
+RECIPE_TEAM = 12
+RECIPE_LEAST_PIECES = 8
+BUFFER_EPISODES = 5000  # the replay's size in episodes
+
+
+def recipe_for_team(n_agents: int, buffer_episodes: int) -> dict[str, Any]:
+    """The recipe's settings that change with the team's size (none for 12 agents or fewer)."""
+    if n_agents <= RECIPE_TEAM:
+        return {}
+    return {
+        "batch_size": max(RECIPE_LEAST_PIECES, round(RECIPE["batch_size"] * RECIPE_TEAM / n_agents)),
+        "mixer_reads": "neighbourhood",
+        "buffer_episodes": max(RECIPE["batch_size"], round(buffer_episodes * RECIPE_TEAM / n_agents)),
+    }
+
+
 # The tuned profile's settings for every env and learner (BENCHMARKS.md, "Learning"):
 # the time in every net's inputs, because the tasks are time-limited (without it a critic's
 # target is not a function of its inputs, and a waiting convention cannot be expressed).
@@ -132,7 +158,7 @@ class TrainConfig:
     actor_lr: float = 0.0025
     optimiser: str = "adam"
     grad_norm_clip: float = 10.0
-    buffer_episodes: int = 5000
+    buffer_episodes: int = BUFFER_EPISODES
     updates_per_iteration: int = 1
     # 0: learn from whole episodes (the paper).  L > 0: learn from batch_size pieces of L
     # steps (R2D2-style), each with up to burn_in earlier steps that only warm up the GRU
@@ -397,6 +423,10 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
         probe = probe or make_env(given["env"], num_envs=1, **env_args)
         if probe.true_graph() is None:
             config["kappa"] = 0  # no graph to count hops on: a first `locfac train --env ENV` still runs
+    if profile == "recipe" and config["chunk_len"] > 0:  # the replay learners' pieces, not PPO's rollouts
+        probe = probe or make_env(given["env"], num_envs=1, **env_args)
+        team = recipe_for_team(probe.n_agents, config.get("buffer_episodes", BUFFER_EPISODES))
+        config.update({k: v for k, v in team.items() if k not in given})
     config["partition"] = PartitionSpec.parse(partition)
     config["graph"] = GraphSpec.parse(given.get("graph"))
     return config_from_overrides(TrainConfig, config, "train")

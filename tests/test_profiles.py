@@ -83,6 +83,36 @@ def test_the_recipe_is_the_default_and_the_same_for_every_env_and_learner(env, e
     assert config.updates_per_kstep == 40 and config.updates_per_iteration == 1
 
 
+@pytest.mark.parametrize(
+    ("env", "env_args", "pieces", "reads", "replay"),
+    [
+        ("multi_cartpole", {"n_agents": 12}, 64, "state", 5000),
+        ("multi_cartpole", {"n_agents": 24}, 32, "neighbourhood", 2500),
+        ("multi_cartpole", {"n_agents": 48}, 16, "neighbourhood", 1250),
+        ("multi_cartpole", {"n_agents": 100}, 8, "neighbourhood", 600),
+        ("multi_cartpole", {"n_agents": 1000}, 8, "neighbourhood", 64),
+        ("bcn", {"rows": 6, "cols": 6}, 21, "neighbourhood", 1667),
+        ("hallway", {}, 64, "state", 5000),
+    ],
+)
+def test_the_recipe_keeps_an_updates_and_the_replays_agent_rows_as_the_team_grows(
+    env, env_args, pieces, reads, replay
+):
+    config = resolve_train_config({"env": env, "env_args": env_args})
+    assert (config.batch_size, config.mixer_reads, config.buffer_episodes) == (pieces, reads, replay)
+
+
+def test_a_large_team_keeps_the_users_pieces_and_the_other_profiles_own():
+    carts = {"env": "multi_cartpole", "env_args": {"n_agents": 48}}
+    own = resolve_train_config({**carts, "batch_size": 64, "mixer_reads": "state"})
+    assert (own.batch_size, own.mixer_reads) == (64, "state")
+    assert resolve_train_config({**carts, "mixer_reads": "state"}).batch_size == 16
+    for profile in ("tuned", "paper"):
+        assert resolve_train_config({**carts, "profile": profile}).mixer_reads == "state"
+    whole = resolve_train_config({**carts, "chunk_len": 0})  # whole episodes: the pieces rule is off
+    assert (whole.batch_size, whole.mixer_reads) == (64, "state")
+
+
 def test_the_users_settings_beat_every_profile():
     assert resolve_train_config({"env": "hallway", "profile": "tuned"}).epsilon_anneal_steps == 10_000
     assert resolve_train_config({"env": "hallway"}).epsilon_anneal_steps == 30_000
