@@ -37,6 +37,7 @@ seeds:
 steps: 20000
 train:
   threads: 1
+  profile: tuned
   num_envs: 4
   batch_size: 32
   epsilon_anneal_steps: 5000
