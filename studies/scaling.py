@@ -19,8 +19,8 @@ import numpy as np
 
 from locfacmac.envs.drawing import colour, new_figure, save_figure
 from studies.cells import Cell
-from studies.results import best_of, fmt
-from studies.stats import REPLICATES, stratified_bootstrap
+from studies.results import best_of, fmt, summary
+from studies.stats import stratified_bootstrap
 
 COLUMNS = (
     "env",
@@ -61,10 +61,6 @@ def seed_shares(rows: list[dict[str, Any]], env_key: str, variant: str) -> dict[
     }
 
 
-def interval(values: np.ndarray) -> tuple[float, float]:
-    return stratified_bootstrap([values], np.mean) if len(values) else (math.nan, math.nan)
-
-
 def share_rows(
     env: str, sizes: dict[int, str], rows: list[dict[str, Any]], table: list[dict[str, Any]]
 ) -> list[dict[str, Any]]:
@@ -77,7 +73,7 @@ def share_rows(
             if best is None:
                 continue
             values = np.array(list(seed_shares(rows, key, best["variant"]).values()))
-            low, high = interval(values)
+            stats = summary("share", values)
             out.append(
                 {
                     "env": env,
@@ -86,9 +82,7 @@ def share_rows(
                     "alg": alg,
                     "variant": best["variant"],
                     "seeds": len(values),
-                    "share_mean": float(values.mean()) if len(values) else math.nan,
-                    "share_ci_low": low,
-                    "share_ci_high": high,
+                    **{k: stats[k] for k in ("share_mean", "share_ci_low", "share_ci_high")},
                 }
             )
     return out
@@ -116,15 +110,12 @@ def slope(by_n: dict[int, np.ndarray]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def slope_interval(by_n: dict[int, np.ndarray], seed: int = 0, level: float = 0.95) -> tuple[float, float]:
-    """Percentile interval of :func:`slope`, resampling seeds within each team size."""
-    rng = np.random.default_rng(seed)
-    values = [
-        slope({n: v[rng.integers(0, len(v), len(v))] for n, v in by_n.items()}) for _ in range(REPLICATES)
-    ]
-    tail = (1 - level) / 2 * 100
-    low, high = np.percentile(values, [tail, 100 - tail])
-    return float(low), float(high)
+def slope_interval(by_n: dict[int, np.ndarray]) -> tuple[float, float]:
+    """The 95% interval of :func:`slope`, resampling seeds within each team size."""
+    sizes = list(by_n)
+    return stratified_bootstrap(
+        list(by_n.values()), lambda picked: slope(dict(zip(sizes, picked))), pooled=False
+    )
 
 
 def verdict(env: str, by_n: dict[int, np.ndarray]) -> str:
@@ -151,7 +142,8 @@ def verdict(env: str, by_n: dict[int, np.ndarray]) -> str:
         trend = "**shrinks as N grows**"
     else:
         trend = "shows **no clear trend with N** (the slope's interval spans 0)"
-    seeds = f"{fewest}-{max(len(v) for v in by_n.values())}".replace(f"{fewest}-{fewest}", str(fewest))
+    most = max(len(v) for v in by_n.values())
+    seeds = str(fewest) if most == fewest else f"{fewest}-{most}"
     return f"{head} (95% CI {signed(low)} to {signed(high)}, {seeds} seeds per N): it {trend}."
 
 
@@ -171,7 +163,7 @@ def draw_dividend(env: str, shares: list[dict[str, Any]], by_n: dict[int, np.nda
     if by_n:
         x = sorted(by_n)
         mean = np.array([by_n[n].mean() for n in x])
-        band = np.array([interval(by_n[n]) for n in x])
+        band = np.array([[summary("m", by_n[n])[f"m_ci_{end}"] for end in ("low", "high")] for n in x])
         right.plot(x, mean, "o-", color=colour(0))
         right.fill_between(x, band[:, 0], band[:, 1], color=colour(0), alpha=0.2, linewidth=0)
     right.axhline(0, color="grey", linewidth=0.8)

@@ -23,20 +23,23 @@ def iqm(scores: np.ndarray) -> float:
 
 def stratified_bootstrap(
     tasks: Sequence[np.ndarray],
-    statistic: Callable[[np.ndarray], float],
+    statistic: Callable,
     *,
     replicates: int = REPLICATES,
     seed: int = 0,
     level: float = 0.95,
+    pooled: bool = True,
 ) -> tuple[float, float]:
-    """The ``level`` percentile interval of ``statistic`` over the pooled scores of ``tasks``."""
+    """The ``level`` percentile interval of ``statistic`` over the pooled scores of ``tasks``
+    (``pooled=False``: ``statistic`` takes the list of resampled tasks, each kept apart)."""
     rng = np.random.default_rng(seed)
     arrays = [np.asarray(t, dtype=float) for t in tasks if len(t)]
     if not arrays:
         return float("nan"), float("nan")
     values = np.empty(replicates)
     for r in range(replicates):
-        values[r] = statistic(np.concatenate([a[rng.integers(0, len(a), len(a))] for a in arrays]))
+        picked = [a[rng.integers(0, len(a), len(a))] for a in arrays]
+        values[r] = statistic(np.concatenate(picked) if pooled else picked)
     tail = (1 - level) / 2 * 100
     low, high = np.percentile(values, [tail, 100 - tail])
     return float(low), float(high)
