@@ -72,12 +72,12 @@ def learner_run(config: DiscoverConfig, seed: int) -> Run:
     return run
 
 
-def placebo_pairs(pairs: Tensor, n_agents: int, per_agent: int) -> Tensor:
-    """``[M, 2]`` placebo critics (i, N + j) beside the critics of ``pairs``: a run of one
-    pair (sequential mode) gets that pair's; otherwise each agent i gets ``per_agent``,
-    the ghosts of the agents after it (j = i + 1, i + 2, ... around the team)."""
+def placebo_pairs(pairs: Tensor, n_agents: int, per_agent: int, one_pair: bool = False) -> Tensor:
+    """``[M, 2]`` placebo critics (i, N + j) beside the critics of ``pairs``: a run of
+    ``one_pair`` (sequential mode) gets that pair's; otherwise each agent i gets
+    ``per_agent``, the ghosts of the agents after it (j = i + 1, i + 2, ... around the team)."""
     shift = torch.tensor([0, n_agents], device=pairs.device)
-    if pairs.shape[0] == 1:
+    if one_pair:
         return pairs + shift
     K = min(per_agent, n_agents - 1)
     i = torch.arange(n_agents, device=pairs.device).repeat_interleave(K)
@@ -214,16 +214,31 @@ def behaviour(run: Run, actor: AgentActor, epsilon: float) -> Any:
     return lambda obs, s, t: actor(obs, epsilon, generator)
 
 
-def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None) -> PairRun:
+def some_steps(steps: Steps, rows: int, generator: torch.Generator) -> Steps:
+    """``rows`` of the batch's steps drawn without replacement (all of them where ``rows`` is
+    0 or not fewer): the pair critics are feed-forward, so any set of steps is a batch, and
+    a whole batch of long episodes costs every critic thousands of rows per update."""
+    V = steps.taken.shape[0]
+    if not rows or rows >= V:
+        return steps
+    pick = torch.randperm(V, generator=generator, device="cpu")[:rows].to(steps.taken.device)
+    return dataclasses.replace(steps, taken=steps.taken[pick], taken_flat=steps.taken_flat[pick])
+
+
+def train_pairs(
+    config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = None, one_pair: bool = False
+) -> PairRun:
     """Collect ``config.steps`` env steps while training the learners and the critics of
-    ``pairs`` (and placebo critics, with ``critic_floor``); xi is each critic's mean
-    influence over ``xi_batches`` replay batches, averaged over ``xi_checkpoints`` points
-    of the second half of training (the critics' a_j spread jitters from update to
-    update; the average steadies it)."""
+    ``pairs`` (and placebo critics, with ``critic_floor``; ``one_pair``: sequential mode's
+    run of one pair); xi is each critic's mean influence over ``xi_batches`` replay batches,
+    averaged over ``xi_checkpoints`` points of the second half of training (the critics'
+    a_j spread jitters from update to update; the average steadies it)."""
     run = learner_run(config, seed)
     c = run.config
     N = run.env.n_agents
-    placebos = placebo_pairs(pairs, N, config.placebos_per_agent) if config.critic_floor else pairs[:0]
+    placebos = (
+        placebo_pairs(pairs, N, config.placebos_per_agent, one_pair) if config.critic_floor else pairs[:0]
+    )
     critic_pairs = torch.cat([pairs, placebos])
     in_dim = run.learner.inputs.width if config.pair_last_action else run.env.obs_dim
     critics = pair_critics(run, critic_pairs, in_dim, config).to(config.device)
@@ -259,7 +274,7 @@ def train_pairs(config: DiscoverConfig, pairs: Tensor, seed: int, bar: Any = Non
             for k in range(config.pair_updates):
                 if k:
                     batch = run.buffer.sample(c.batch_size, run.generator)
-                steps = Steps.of(batch.mask)
+                steps = some_steps(Steps.of(batch.mask), config.pair_rows, run.generator)
                 inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
                 view = pair_view(batch, inputs, run, config)
                 rows = Steps.rows(view.seen, steps.taken)  # [V, N', in]

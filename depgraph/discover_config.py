@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from depgraph.significance import ALPHA
-from groundwork.configs import config_from_overrides, is_real, positive_float, positive_int
+from groundwork.configs import config_from_overrides, is_real, nonnegative_int, positive_float, positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs import env_config, env_spec, has_continuous_actions
+from locfacmac.envs import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import learner_kind
 from locfacmac.train_config import TrainConfig, check_device
 
@@ -25,6 +25,19 @@ MODES = ("batched", "sequential", "rollout")
 # row 100 times smaller), so a global threshold or ranking sees only the loud rows.
 NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
+# Which pairs the critic modes train a critic for: every ordered pair ("none"), or those a
+# screen by counterfactual rollouts leaves standing ("rollout", for envs whose copies can
+# be saved and restored); "auto" screens teams above SCREEN_ABOVE agents where the env can
+# copy itself.  N(N-1) critics cost quadratically: 156 at 12 carts took about 45 minutes.
+SCREENS = ("auto", "none", "rollout")
+SCREEN_ABOVE = 12
+# Each pair-critic update's drawn steps on large teams (BENCHMARKS.md, "Critic discovery at
+# scale"): on 48 carts 512 took 258-302 s (f1 0.98 and 0.93 on seeds 0-1), 1,024 614 s
+# (f1 0.99 on seed 1); every step of a batch (about 2,000) costs 4x 512
+PAIR_ROWS = 512
+# and a faster pair critic there: at 512 rows the critics of 48 carts were still short of
+# their edges after 40k steps (seed 2: f1 0.76 at the env's rate 0.001, 0.98 at 0.003)
+PAIR_LR_SCALE = 3.0
 LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
 CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
 # Sampled actions per state on continuous envs, by mode (BENCHMARKS.md, "Continuous
@@ -89,6 +102,13 @@ class DiscoverConfig:
     # (``depgraph.critic_mode``); false trains the pair critics alone, at about half the cost
     critic_floor: bool = True
     placebos_per_agent: int = 2  # the critic modes' placebos per agent (at least 2 for a level per row)
+    screen: str = "auto"  # see SCREENS
+    # a screened pair gets a critic where its rollout p-value (uncorrected) is at most this:
+    # loose, so that the critics, not the screen, decide which edges stand
+    screen_p: float = 0.2
+    # steps of each replay batch a pair-critic update reads, drawn at random (0: every step).
+    # Default 0 up to SCREEN_ABOVE agents, else PAIR_ROWS
+    pair_rows: int
     # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
     # bounds), in rollout mode and for the pair critics' xi and uniform targets alike.
     # Default 5 in rollout mode, 2 for the critics (ACTION_SAMPLES, measured)
@@ -113,6 +133,15 @@ class DiscoverConfig:
             "placebos_per_agent",
         ):
             positive_int("discover", key, getattr(self, key))
+        nonnegative_int("discover", "pair_rows", self.pair_rows)
+        if self.screen not in SCREENS:
+            raise InvalidInput(f"discover: screen must be one of {', '.join(SCREENS)}, got {self.screen!r}")
+        if self.screen == "auto":
+            raise InvalidInput(
+                'discover: screen "auto" is resolved by discover_config(); build the config there'
+            )
+        if not is_real(self.screen_p) or not 0 < self.screen_p <= 1:
+            raise InvalidInput(f"discover: screen_p must be a number in (0, 1], got {self.screen_p!r}")
         if self.rollout_repeats < 2:
             raise InvalidInput(
                 f"discover: rollout_repeats must be at least 2 (the noise floor compares two halves of the "
@@ -175,6 +204,7 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
     if isinstance(env, str) and isinstance(env_args, dict) and has_continuous_actions(env, **env_args):
         env_defaults = {**env_defaults, **CONTINUOUS_DEFAULTS}  # the only play critics can value there
     config = {**env_defaults, **given}
+    config = {**config, **team_defaults(env, env_args, config, given)}
     steps = config.get("steps", DiscoverConfig.steps)
     derived = {
         "epsilon_anneal_steps": max(steps // 2, 1) if isinstance(steps, int) else steps,
@@ -184,6 +214,29 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
         "action_samples": ACTION_SAMPLES.get(config.get("mode", DiscoverConfig.mode), 2),
     }
     return config_from_overrides(DiscoverConfig, {**derived, **config}, "discover")
+
+
+def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
+    """What follows the team's size, where the user's ``given`` settings leave it open:
+    ``screen`` "auto" resolved (so the saved settings say what ran), ``pair_rows``, and on
+    large teams :data:`PAIR_LR_SCALE` times the pair critics' rate that ``config`` (the env's
+    defaults and the user's) gives.  One copy of the env is built only where one is open."""
+    screen = config.get("screen", DiscoverConfig.screen)
+    if screen != "auto" and {"pair_rows", "pair_lr"} <= set(given):
+        return {}
+    if not isinstance(env, str) or not isinstance(env_args, dict):
+        return {}  # validate() names the bad setting
+    probe = make_env(env, num_envs=1, **env_args)
+    large = probe.n_agents > SCREEN_ABOVE
+    filled: dict[str, Any] = {}
+    if screen == "auto":
+        filled["screen"] = "rollout" if large and probe.copy_state is not None else "none"
+    if "pair_rows" not in config:
+        filled["pair_rows"] = PAIR_ROWS if large else 0
+    rate = config.get("pair_lr", config.get("lr", DiscoverConfig.lr))
+    if large and "pair_lr" not in given and is_real(rate):
+        filled["pair_lr"] = PAIR_LR_SCALE * rate
+    return filled
 
 
 def check_action_play(config: DiscoverConfig, env: Any) -> None:
@@ -198,4 +251,13 @@ def check_action_play(config: DiscoverConfig, env: Any) -> None:
             f"discover: {config.env} has continuous actions ({env.action_text()}), where the pair "
             "critics value uniform play only: set pair_policy=uniform and epsilon_finish=1 (their "
             f"defaults there), not {config.pair_policy} and {config.epsilon_finish:g}"
+        )
+
+
+def check_screen(config: DiscoverConfig, env: Any) -> None:
+    """A rollout screen restores saved copies of the env: it needs an env that declares them."""
+    if config.mode != "rollout" and config.screen == "rollout" and env.copy_state is None:
+        raise InvalidInput(
+            f"discover: screen=rollout needs an env whose copies can be saved and restored, and "
+            f"{config.env} declares no copy_state: set screen=none (a critic for every pair)"
         )

@@ -1,5 +1,6 @@
 """Everything ``locfac discover`` writes: xi, the graph in every export format, the xi
-heatmap, the graph drawing and ``discovery.json`` (settings, threshold, recovery)."""
+heatmap, the graph drawing and ``discovery.json`` (settings, threshold, recovery); with a
+noise floor ``pairs.csv``, and where a screen chose the pairs, ``measured.npy``."""
 
 from __future__ import annotations
 
@@ -9,10 +10,11 @@ from typing import Any
 
 import networkx as nx
 import numpy as np
+from matplotlib.colors import ListedColormap
 from matplotlib.patches import Rectangle
 
 from depgraph.discover_config import DiscoverConfig
-from depgraph.discovery import Discovery
+from depgraph.discovery import Discovery, Screen
 from depgraph.exports import write_exports, write_npy
 from depgraph.graph import (
     ONE_CLASS,
@@ -39,22 +41,27 @@ def draw_heatmap(
     path: str | Path,
     title: str,
     significant: np.ndarray | None = None,
+    measured: np.ndarray | None = None,
 ) -> Path:
     """xi as a heatmap, values annotated, a colour bar, the true graph's edges outlined
-    (where there is one), and a star on each pair that cleared its noise floor (where the
-    mode measures one)."""
+    (where there is one), a star on each pair that cleared its noise floor (where the
+    mode measures one), and the pairs not ``measured`` (a screen left them out) in grey."""
     n = xi.shape[0]
     size = 2.5 + 0.45 * n
     fig = new_figure(size + 1.0, size, dpi=100)
     ax = fig.add_axes((0.12, 0.1, 0.7, 0.8))
     shown = np.ma.masked_where(np.eye(n, dtype=bool), xi)
     image = ax.imshow(shown, cmap="viridis")
+    unseen = np.eye(n, dtype=bool) if measured is None else ~measured
+    if measured is not None:  # grey over the pairs left out: their 0 in xi is no measurement
+        left = np.ma.masked_where(~(unseen & ~np.eye(n, dtype=bool)), np.ones((n, n)))
+        ax.imshow(left, cmap=ListedColormap(["#c8c8c8"]), vmin=0, vmax=1)
     fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="xi_ij")
     if n <= 16:
         top = float(xi.max()) or 1.0
         for i in range(n):
             for j in range(n):
-                if i != j:
+                if not unseen[i, j]:
                     ax.text(
                         j,
                         i,
@@ -78,6 +85,8 @@ def draw_heatmap(
     legend = "red outline: edges of the true graph" if truth is not None else "no true graph is known"
     if significant is not None:
         legend += f"; *: above its noise floor ({int(significant.sum())} of {n * (n - 1)} pairs)"
+    if measured is not None:
+        legend += f"\ngrey: not measured ({n * (n - 1) - int(measured.sum())} pairs the screen left out)"
     ax.set_title(f"{title}\n{legend}", fontsize=9)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
@@ -153,32 +162,71 @@ def edge_evidence(graph: nx.Graph, xi: np.ndarray, evidence: Evidence) -> dict[t
     return found
 
 
-def pair_columns(evidence: Evidence) -> tuple[str, ...]:
-    """``pairs.csv``'s columns: the pair, xi, its floor, the mode's own figures, the test."""
-    return ("i", "j", "xi", "xi_relative", "floor", *evidence.details, "p", "p_holm", "significant")
+def pair_columns(evidence: Evidence, screened: bool = False) -> tuple[str, ...]:
+    """``pairs.csv``'s columns: the pair, xi, its floor, the mode's own figures, the test
+    (and where a screen chose the pairs, whether the pair was measured and its screen p)."""
+    screen = ("measured", "screen_p") if screened else ()
+    return ("i", "j", *screen, "xi", "xi_relative", "floor", *evidence.details, "p", "p_holm", "significant")
 
 
-def evidence_rows(xi: np.ndarray, evidence: Evidence, alpha: float) -> list[dict[str, Any]]:
-    """One row per ordered pair: xi beside its floor, its scale-free value and its test."""
+def evidence_rows(
+    xi: np.ndarray, evidence: Evidence, alpha: float, screen: Screen | None = None
+) -> list[dict[str, Any]]:
+    """One row per ordered pair: xi beside its floor, its scale-free value and its test.
+    A pair the screen left out has no xi and no test (None: blank in ``pairs.csv``, null in
+    ``discovery.json``), only its screen's p-value: not measured is not xi = 0."""
     relative = evidence.relative(xi)
     significant = evidence.significant(alpha)
     n = xi.shape[0]
-    return [
-        {
-            "i": i,
-            "j": j,
-            "xi": float(xi[i, j]),
-            "xi_relative": float(relative[i, j]),
-            "floor": float(evidence.floor[i, j]),
-            **{name: float(values[i, j]) for name, values in evidence.details.items()},
-            "p": float(evidence.p[i, j]),
-            "p_holm": float(evidence.p_adjusted[i, j]),
-            "significant": bool(significant[i, j]),
-        }
-        for i in range(n)
-        for j in range(n)
-        if i != j
-    ]
+    rows = []
+    for i in range(n):
+        for j in range(n):
+            if i == j:
+                continue
+            seen = screen is None or bool(screen.measured[i, j])
+            measure = {
+                "xi": float(xi[i, j]),
+                "xi_relative": float(relative[i, j]),
+                "floor": float(evidence.floor[i, j]),
+                **{name: float(values[i, j]) for name, values in evidence.details.items()},
+                "p": float(evidence.p[i, j]),
+                "p_holm": float(evidence.p_adjusted[i, j]),
+            }
+            if not seen:
+                measure = {k: (v if k == "floor" else None) for k, v in measure.items()}
+            screened = {} if screen is None else {"measured": seen, "screen_p": float(screen.p[i, j])}
+            rows.append({"i": i, "j": j, **screened, **measure, "significant": bool(significant[i, j])})
+    return rows
+
+
+SCREEN_NOTE = (
+    "a rollout screen ({states} states, horizon {horizon}) kept {kept:,} of {pairs:,} ordered pairs "
+    "(rollout p at most {cut:g}) for the pair critics; the other {left:,} were not measured (no xi, "
+    "no test: measured.npy, and blank in pairs.csv; xi.npy holds 0 there so that partitioners read a "
+    "whole matrix)"
+)
+
+
+def screen_summary(screen: Screen, config: DiscoverConfig) -> dict[str, Any]:
+    """``discovery.json``'s account of the screen: what it kept, at what cost."""
+    n = screen.measured.shape[0]
+    kept = int(screen.measured.sum())
+    return {
+        "method": "rollout",
+        "p_cut": config.screen_p,
+        "measured_pairs": kept,
+        "not_measured": n * (n - 1) - kept,
+        "env_steps": screen.env_steps,
+        "wall_s": screen.wall_s,
+        "note": SCREEN_NOTE.format(
+            states=config.rollout_states,
+            horizon=config.rollout_horizon,
+            kept=kept,
+            pairs=n * (n - 1),
+            cut=config.screen_p,
+            left=n * (n - 1) - kept,
+        ),
+    }
 
 
 def write_discovery(
@@ -192,9 +240,12 @@ def write_discovery(
     evidence = found.evidence
     write_exports(out, found.xi, graph, edge_evidence(graph, found.raw, evidence) if evidence else None)
     significant = evidence.significant(config.alpha) if evidence is not None else None
-    pairs = evidence_rows(found.raw, evidence, config.alpha) if evidence is not None else []
+    screen = found.screen
+    pairs = evidence_rows(found.raw, evidence, config.alpha, screen) if evidence is not None else []
     if evidence is not None:
-        write_text(out / "pairs.csv", csv_text(pairs, pair_columns(evidence)))
+        write_text(out / "pairs.csv", csv_text(pairs, pair_columns(evidence, screen is not None)))
+    if screen is not None:
+        write_npy(out / "measured.npy", screen.measured)
     scaled = ""
     if config.normalise != "none":
         write_npy(out / "xi_raw.npy", found.raw)
@@ -205,6 +256,7 @@ def write_discovery(
         out / "xi_heatmap.png",
         f"{config.env}: xi ({config.mode}, {found.env_steps} steps{scaled})",
         significant,
+        None if screen is None else screen.measured,
     )
     draw_graph(
         graph, out / "graph.png", f"{config.env}: discovered graph ({graph.number_of_edges()} edges)", groups
@@ -219,6 +271,7 @@ def write_discovery(
         "env_steps": found.env_steps,
         "recovery": recovery(sym, graph, truth) if truth is not None else None,
         "significance": None,
+        "screen": None if screen is None else screen_summary(screen, config),
     }
     if evidence is not None:
         ratio = one_class(sym, config)

@@ -169,14 +169,23 @@ PLACEBO_TEST = (
 
 
 def placebo_evidence(
-    xi: np.ndarray, rows: np.ndarray, placebo: np.ndarray, return_var: np.ndarray, scope: str
+    xi: np.ndarray,
+    rows: np.ndarray,
+    placebo: np.ndarray,
+    return_var: np.ndarray,
+    scope: str,
+    measured: np.ndarray | None = None,
 ) -> Evidence:
     """The critic modes' test (see the module docstring): ``xi [N, N]`` against the placebo
     critics' xi ``placebo [M]``, each of agent ``rows [M]``'s values.  A row's level is the
     mean log xi of its placebos where every row has at least two, else one level is
-    pooled over all of them (two agents have one placebo each); ``floor`` is the level."""
+    pooled over all of them (two agents have one placebo each); ``floor`` is the level.
+    ``measured [N, N]`` (default: every pair) are the pairs that had a critic: the others
+    are not tested (p 1), and Holm's family is the measured pairs."""
     N = xi.shape[0]
     off = ~np.eye(N, dtype=bool)
+    if measured is not None:
+        off = off & measured
     tiny = 1e-12 * max(float(xi[off].max(initial=0.0)), float(placebo.max(initial=0.0)), 1e-30)
     log_xi, log_null = np.log(xi + tiny), np.log(placebo + tiny)
     counts = np.bincount(rows, minlength=N)
@@ -194,9 +203,9 @@ def placebo_evidence(
         z, p = np.zeros_like(xi), np.ones_like(xi)
     p = np.where(off, p, 1.0)
     return Evidence(
-        floor=zero_diagonal(np.where(off, np.exp(level)[:, None] - tiny, 0.0)),
+        floor=zero_diagonal(np.where(~np.eye(N, dtype=bool), np.exp(level)[:, None] - tiny, 0.0)),
         p=p,
-        p_adjusted=holm(p),
+        p_adjusted=holm(p, measured),
         return_var=np.maximum(return_var, 0.0),
         details={"z": zero_diagonal(z)},
         test=PLACEBO_TEST,
@@ -204,10 +213,12 @@ def placebo_evidence(
     )
 
 
-def holm(p: np.ndarray) -> np.ndarray:
-    """Holm's step-down adjusted p-values over the off-diagonal entries (diagonal 1)."""
+def holm(p: np.ndarray, within: np.ndarray | None = None) -> np.ndarray:
+    """Holm's step-down adjusted p-values over the off-diagonal entries (diagonal 1), or
+    over those of ``within [N, N]`` alone (the rest 1): the family of tests made."""
     n = p.shape[0]
-    rows, cols = np.nonzero(~np.eye(n, dtype=bool))
+    family = ~np.eye(n, dtype=bool) if within is None else within & ~np.eye(n, dtype=bool)
+    rows, cols = np.nonzero(family)
     values = p[rows, cols]
     order = np.argsort(values, kind="stable")
     m = len(values)

@@ -349,9 +349,15 @@ def run_discover(args: argparse.Namespace) -> None:
         found = discover(config, show_progress=not args.quiet)
         summary = write_discovery(args.out, config, found, env.true_graph(), groups=env.reward_groups)
     said = "".join(f": {note}" for note in (summary["threshold"].get("note"), summary.get("note")) if note)
+    screen = summary["screen"]
+    screened = (
+        f" ({screen['measured_pairs']:,} pairs measured, {screen['not_measured']:,} left out by a rollout screen)"
+        if screen
+        else ""
+    )
     print(
-        f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g}{said} "
-        f"in {found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"
+        f"{config.env}: {len(summary['edges'])} edges at threshold {summary['threshold']['value']:.3g}{said}"
+        f"{screened} in {found.wall_s:.1f} s; {recovery_line(summary)}; wrote {args.out}"
     )
 
 
