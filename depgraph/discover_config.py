@@ -224,8 +224,8 @@ def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[s
     screen = config.get("screen", DiscoverConfig.screen)
     if screen != "auto" and {"pair_rows", "pair_lr"} <= set(given):
         return {}
-    if not isinstance(env, str) or not isinstance(env_args, dict):
-        return {}  # validate() names the bad setting
+    if not isinstance(env, str) or not isinstance(env_args, dict):  # validate() names the bad setting
+        return {"screen": "none", "pair_rows": config.get("pair_rows", 0)}
     probe = make_env(env, num_envs=1, **env_args)
     large = probe.n_agents > SCREEN_ABOVE
     filled: dict[str, Any] = {}
