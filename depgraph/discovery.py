@@ -148,6 +148,8 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
         scope = f"pair critics trained on {taken:,} env steps of play"
         if screen is not None:
             scope += f" for the {len(pairs):,} pairs a rollout screen left of {n * (n - 1):,}"
+            if not results:
+                scope = f"a rollout screen of {n * (n - 1):,} ordered pairs, which left none for the pair critics,"
         if results:
             rows = torch.cat([r.placebos[:, 0] for r in results]).cpu().numpy()
             placebo = torch.cat([r.placebo_xi for r in results]).numpy()

@@ -168,3 +168,14 @@ def test_the_command_line_says_how_many_pairs_the_screen_left_out(tmp_path, caps
     main(["discover", *args.split(), "--out", str(tmp_path)])
     kept = int(np.load(tmp_path / "measured.npy").sum())
     assert f"({kept} pairs measured, {12 - kept} left out by a rollout screen)" in capsys.readouterr().out
+
+
+def test_a_null_team_above_twelve_is_screened_to_no_pair_and_no_critic_is_trained(tmp_path, capsys):
+    args = "--env multi_cartpole --env-arg n_agents=16 --env-arg spring_k=0 --quiet"
+    main(["discover", *args.split(), "--out", str(tmp_path)])
+    summary = json.loads((tmp_path / "discovery.json").read_text())
+    assert summary["edges"] == [] and summary["screen"]["measured_pairs"] == 0
+    assert summary["env_steps"] == summary["screen"]["env_steps"]  # the critics never ran
+    assert "a rollout screen of 240 ordered pairs, which left none for the pair critics" in summary["note"]
+    assert "(0 pairs measured, 240 left out by a rollout screen)" in capsys.readouterr().out
+    assert not np.load(tmp_path / "measured.npy").any()
