@@ -37,6 +37,7 @@ from depgraph.rollouts import action_choices, rollout_steps, rollout_xi
 from depgraph.significance import Evidence, placebo_evidence
 from groundwork.progress import progress_bar
 from locfacmac.envs import make_env
+from locfacmac.envs.base import VecEnv
 
 
 @dataclass(frozen=True)
@@ -70,10 +71,10 @@ def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
 
 
 def measure_by_rollouts(
-    config: DiscoverConfig, samples: int, label: str, show_progress: bool
+    config: DiscoverConfig, probe: VecEnv, samples: int, label: str, show_progress: bool
 ) -> tuple[np.ndarray, Evidence, int]:
-    """Rollout mode's xi and evidence (``depgraph.rollouts``), and the env steps they took."""
-    probe = make_env(config.env, **config.env_args)
+    """Rollout mode's xi and evidence (``depgraph.rollouts``), and the env steps they took
+    (``probe``: one copy of the env, for its sizes)."""
     budget = rollout_steps(
         probe.n_agents,
         action_choices(probe, samples),
@@ -103,13 +104,13 @@ def measure_by_rollouts(
     return xi, evidence, taken[0]
 
 
-def screen_pairs(config: DiscoverConfig, show_progress: bool) -> Screen:
+def screen_pairs(config: DiscoverConfig, probe: VecEnv, show_progress: bool) -> Screen:
     """Which pairs get a critic: those whose rollout test (rollout mode's, at its settings)
     gives a p-value of at most ``screen_p`` before any correction.  The rollouts are data of
     their own, so the critics' test over the pairs it leaves is a fresh one."""
     start = time.perf_counter()
     _, evidence, taken = measure_by_rollouts(
-        config, ACTION_SAMPLES["rollout"], f"screen {config.env} (rollout)", show_progress
+        config, probe, ACTION_SAMPLES["rollout"], f"screen {config.env} (rollout)", show_progress
     )
     measured = evidence.p <= config.screen_p
     np.fill_diagonal(measured, False)
@@ -126,10 +127,10 @@ def discover(config: DiscoverConfig, show_progress: bool = True) -> Discovery:
     check_screen(config, probe)
     if config.mode == "rollout":
         label = f"discover {config.env} (rollout)"
-        xi, evidence, taken = measure_by_rollouts(config, config.action_samples, label, show_progress)
+        xi, evidence, taken = measure_by_rollouts(config, probe, config.action_samples, label, show_progress)
         return Discovery(normalised(xi, config.normalise), time.perf_counter() - start, taken, xi, evidence)
     pairs = ordered_pairs(n)
-    screen = screen_pairs(config, show_progress) if config.screen == "rollout" else None
+    screen = screen_pairs(config, probe, show_progress) if config.screen == "rollout" else None
     if screen is not None:
         pairs = pairs[torch.from_numpy(screen.measured[pairs[:, 0].numpy(), pairs[:, 1].numpy()])]
     runs = [pairs] if config.mode == "batched" else [pairs[p : p + 1] for p in range(len(pairs))]
