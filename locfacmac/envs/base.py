@@ -156,6 +156,18 @@ class VecEnv(ABC):
         ``rewards`` are the local per-agent rewards; ``rewards.sum(-1)`` is the global
         reward.  What happens to copies whose episode ended is set by ``autoreset_mode``.
         """
+        rewards, terminated, truncated, info = self._transition(actions)
+        obs, state = self._observe_all()
+        return obs, state, rewards, terminated, truncated, info
+
+    def step_rewards(self, actions: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """:meth:`step` without the observations: ``(rewards, terminated, truncated)``.
+        For callers that never look at them (discovery's rollouts under uniform play), where
+        observing can cost more than the step itself (bcn's at 100 robots: 1.7x)."""
+        rewards, terminated, truncated, _ = self._transition(actions)
+        return rewards, terminated, truncated
+
+    def _transition(self, actions: Tensor) -> tuple[Tensor, Tensor, Tensor, dict[str, Any]]:
         actions = self._checked_actions(actions)
         info: dict[str, Any] = {}
         if self.autoreset_mode == "next_step":
@@ -187,8 +199,7 @@ class VecEnv(ABC):
             truncated = torch.where(live, (self.t >= self.episode_limit) & ~terminated, self._last_truncated)
             self._last_terminated, self._last_truncated = terminated, truncated
             self._ended = terminated | truncated
-        obs, state = self._observe_all()
-        return obs, state, rewards, terminated, truncated, info
+        return rewards, terminated, truncated, info
 
     @property
     def ended(self) -> Tensor:

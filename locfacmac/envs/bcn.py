@@ -103,6 +103,12 @@ class BCNConfig:
         positive_int(owner, "episode_limit", self.episode_limit)
 
 
+# Above this many robots the (landmark, robot) and collision terms gather their pairs by
+# index instead of one product with a dense [6N, 2P] map, which grows as N^2: at 36
+# robots 2x faster, at 100 six times; at 9 the product is a little faster and at 16 they
+# are even (BENCHMARKS.md, "bcn at 100 robots").
+GATHER_ABOVE = 16
+
 # Rows of the internal state tensor [6, B, N].
 X, Y, VX, VY, LX, LY = range(6)
 
@@ -141,24 +147,18 @@ class BCN(VecEnv):
             self.low, self.neighbours, config.region_size
         )  # [6N, N*obs_dim], [N*obs_dim]
         self.cover_pairs = close_pairs(self.low, self.high, config.cover_radius)  # [P, 2] (l, j)
-        self.cover_diff = pair_difference_map(self.cover_pairs, N, (LX, LY), (X, Y))  # [6N, 2P]
-        self.pair_landmark = one_hot_rows(self.cover_pairs[:, 0], N)  # [P, N]
-        self.pair_robot = one_hot_rows(self.cover_pairs[:, 1], N)  # [P, N]
         touching = close_pairs(self.low, self.high, 2 * config.robot_radius)
         self.collision_pairs = touching[touching[:, 0] != touching[:, 1]]  # ordered (i, j), i != j
-        self.collision_diff = pair_difference_map(self.collision_pairs, N, (X, Y), (X, Y))
-        self.collision_robot = one_hot_rows(self.collision_pairs[:, 0], N)
-        for name in (
-            "low",
-            "high",
-            "obs_weight",
-            "obs_bias",
-            "cover_diff",
-            "pair_landmark",
-            "pair_robot",
-            "collision_diff",
-            "collision_robot",
-        ):
+        self.gathered = N > GATHER_ABOVE
+        maps = ["low", "high", "obs_weight", "obs_bias", "cover_pairs", "collision_pairs"]
+        if not self.gathered:
+            self.cover_diff = pair_difference_map(self.cover_pairs, N, (LX, LY), (X, Y))  # [6N, 2P]
+            self.pair_landmark = one_hot_rows(self.cover_pairs[:, 0], N)  # [P, N]
+            self.pair_robot = one_hot_rows(self.cover_pairs[:, 1], N)  # [P, N]
+            self.collision_diff = pair_difference_map(self.collision_pairs, N, (X, Y), (X, Y))
+            self.collision_robot = one_hot_rows(self.collision_pairs[:, 0], N)
+            maps += ["cover_diff", "pair_landmark", "pair_robot", "collision_diff", "collision_robot"]
+        for name in maps:
             setattr(self, name, getattr(self, name).to(dev))
         self.low_x, self.low_y = self.low[:, 0], self.low[:, 1]
         self.high_x, self.high_y = self.high[:, 0], self.high[:, 1]
@@ -243,6 +243,8 @@ class BCN(VecEnv):
     def coverage_rewards(self) -> Tensor:
         """Local rewards ``[B, N]`` of the current positions: covered landmarks split, minus collisions."""
         cfg = self.config
+        if self.gathered:
+            return self._gathered_rewards()
         flat = self._flat_state()
         covered = self._pair_distance2(flat, self.cover_diff) <= cfg.cover_radius**2  # [B, P]
         covered = covered.float()
@@ -253,6 +255,37 @@ class BCN(VecEnv):
             close = self._pair_distance2(flat, self.collision_diff) < (2 * cfg.robot_radius) ** 2
             rewards = rewards - cfg.collision_penalty * (close.float() @ self.collision_robot)
         return rewards
+
+    def _gathered_rewards(self) -> Tensor:
+        """:meth:`coverage_rewards` by index over the pairs (teams above ``GATHER_ABOVE``)."""
+        cfg = self.config
+        landmark, robot = self.cover_pairs.unbind(1)
+        covered = (
+            self._gathered_distance2(self.cover_pairs, (LX, LY), (X, Y)) <= cfg.cover_radius**2
+        ).float()
+        count = self._sum_by(landmark, covered)  # [B, N] robots covering each landmark
+        rewards = self._sum_by(robot, covered / count.index_select(1, landmark).clamp_min(1))
+        if cfg.collision_penalty > 0 and len(self.collision_pairs):
+            close = (
+                self._gathered_distance2(self.collision_pairs, (X, Y), (X, Y)) < (2 * cfg.robot_radius) ** 2
+            )
+            rewards = rewards - cfg.collision_penalty * self._sum_by(
+                self.collision_pairs[:, 0], close.float()
+            )
+        return rewards
+
+    def _gathered_distance2(self, pairs: Tensor, first: tuple[int, int], second: tuple[int, int]) -> Tensor:
+        """``[B, P]``: squared distance between ``first`` of each pair's a and ``second`` of its b."""
+        a, b = pairs.unbind(1)
+        d2 = 0.0
+        for f, g in zip(first, second):
+            d = self._s[:, f].index_select(1, a) - self._s[:, g].index_select(1, b)
+            d2 = d2 + d * d
+        return d2
+
+    def _sum_by(self, index: Tensor, values: Tensor) -> Tensor:
+        """``[B, N]``: ``values [B, P]`` summed into the robots ``index [P]`` names."""
+        return torch.zeros(values.shape[0], self.n_agents, device=values.device).index_add_(1, index, values)
 
     @staticmethod
     def _pair_distance2(flat: Tensor, diff_map: Tensor) -> Tensor:
