@@ -5,6 +5,7 @@ import torch
 
 from groundwork.errors import InvalidInput
 from locfacmac.envs import make_env
+from locfacmac.envs.reference import reference_return
 
 STAY, TOWARDS, AWAY = 0, 1, 2
 
@@ -113,6 +114,18 @@ def test_defaults_are_the_papers_twelve_agents_in_five_groups():
     assert env.reward_groups == ((0, 1), (2, 3), (4, 5), (6, 7, 8), (9, 10, 11))
     edges = {tuple(sorted(e)) for e in env.true_graph().edges()}
     assert edges == {(0, 1), (2, 3), (4, 5), (6, 7), (6, 8), (7, 8), (9, 10), (9, 11), (10, 11)}
+
+
+def test_forty_eight_agents_are_the_papers_layout_four_times_and_the_reference_scores_every_group():
+    env = make_env("hallway", n_agents=48)
+    assert len(env.reward_groups) == 20
+    assert env.reward_groups[5:10] == ((12, 13), (14, 15), (16, 17), (18, 19, 20), (21, 22, 23))
+    edges = {tuple(sorted(e)) for e in env.true_graph().edges()}
+    assert len(edges) == 36 and (45, 47) in edges and (11, 12) not in edges
+    reference = reference_return("hallway", {"n_agents": 48}, episodes=16)
+    assert reference.mean == pytest.approx(20.0)  # 20 groups, each arriving alone
+    assert make_env("hallway", n_agents=24).reward_groups[5] == (12, 13)
+    assert make_env("hallway", n_agents=8).reward_groups == ((0, 1), (2, 3), (4, 5), (6, 7))
 
 
 @pytest.mark.parametrize(

@@ -83,7 +83,8 @@ class HallwayConfig:
 
     ``n_agents`` may be left out when ``groups`` is given (it is then the number of
     agents the groups cover); ``groups`` left out means the paper's groups for 12
-    agents and consecutive pairs otherwise (the last group takes an odd agent).
+    agents, repeated for every 12 more (48 agents: 20 groups of 2 and 3), and
+    consecutive pairs otherwise (the last group takes an odd agent).
     ``chain_length`` is one length for every agent or one per agent.  ``hold_back``
     false lets groups that arrive on the same step all score: groups then never interact,
     and one-agent groups make a task with no dependency at all (discovery's null).
@@ -116,8 +117,8 @@ class HallwayConfig:
         if self.groups is not None:
             return tuple(tuple(sorted(g)) for g in self.groups)
         n = self.agents
-        if n == 12:
-            return PAPER_GROUPS
+        if n % 12 == 0:  # the paper's layout, once per 12 agents (48: 20 groups)
+            return tuple(tuple(a + k for a in g) for k in range(0, n, 12) for g in PAPER_GROUPS)
         pairs = [(i, i + 1) for i in range(0, n - 1, 2)]
         if n % 2:
             pairs = pairs[:-1] + [(n - 3, n - 2, n - 1)] if pairs else [(0,)]
