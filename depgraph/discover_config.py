@@ -38,6 +38,12 @@ PAIR_ROWS = 512
 # and a faster pair critic there: at 512 rows the critics of 48 carts were still short of
 # their edges after 40k steps (seed 2: f1 0.76 at the env's rate 0.001, 0.98 at 0.003)
 PAIR_LR_SCALE = 3.0
+# How rollout mode intervenes: on one agent at a time ("one", ``depgraph.rollouts``: N
+# times the env steps of one agent's test) or on random groups at once ("group",
+# ``depgraph.group_rollouts``: every pair from the same copies); "auto" takes groups in
+# rollout mode above SCREEN_ABOVE agents, and one at a time for the critic modes' screen,
+# whose cut was measured with it (BENCHMARKS.md, "Rollout discovery at 100 agents").
+ROLLOUT_DESIGNS = ("auto", "one", "group")
 LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
 CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
 # Sampled actions per state on continuous envs, by mode (BENCHMARKS.md, "Continuous
@@ -95,6 +101,13 @@ class DiscoverConfig:
     rollout_states: int = 256
     rollout_repeats: int = 2  # at least 2: the noise floor compares two halves of them
     rollout_horizon: int = 20
+    rollout_design: str = "auto"  # see ROLLOUT_DESIGNS
+    # the group design: sampled states, worlds per state, changed copies per world, and
+    # the agents a changed copy moves on average (q = group_size / N, at most 0.3)
+    group_states: int = 2048
+    group_worlds: int = 4
+    group_copies: int = 8
+    group_size: float = 10.0
     # the family-wise error rate at which an edge must clear its noise floor to be kept;
     # 1 keeps whatever the threshold keeps
     alpha: float = ALPHA
@@ -129,6 +142,9 @@ class DiscoverConfig:
             "rollout_states",
             "rollout_repeats",
             "rollout_horizon",
+            "group_states",
+            "group_worlds",
+            "group_copies",
             "action_samples",
             "placebos_per_agent",
         ):
@@ -140,6 +156,15 @@ class DiscoverConfig:
             raise InvalidInput(
                 'discover: screen "auto" is resolved by discover_config(); build the config there'
             )
+        if self.rollout_design not in ROLLOUT_DESIGNS:
+            raise InvalidInput(
+                f"discover: rollout_design must be one of {', '.join(ROLLOUT_DESIGNS)}, got {self.rollout_design!r}"
+            )
+        if self.rollout_design == "auto":
+            raise InvalidInput(
+                'discover: rollout_design "auto" is resolved by discover_config(); build the config there'
+            )
+        positive_float("discover", "group_size", self.group_size)
         if not is_real(self.screen_p) or not 0 < self.screen_p <= 1:
             raise InvalidInput(f"discover: screen_p must be a number in (0, 1], got {self.screen_p!r}")
         if self.rollout_repeats < 2:
@@ -218,19 +243,24 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
 
 def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
     """What follows the team's size, where the user's ``given`` settings leave it open:
-    ``screen`` "auto" resolved (so the saved settings say what ran), ``pair_rows``, and on
+    ``screen`` and ``rollout_design`` "auto" resolved (so the saved settings say what ran),
+    ``pair_rows``, and on
     large teams :data:`PAIR_LR_SCALE` times the pair critics' rate that ``config`` (the env's
     defaults and the user's) gives.  One copy of the env is built only where one is open."""
     screen = config.get("screen", DiscoverConfig.screen)
-    if screen != "auto" and {"pair_rows", "pair_lr"} <= set(given):
+    design = config.get("rollout_design", DiscoverConfig.rollout_design)
+    if "auto" not in (screen, design) and {"pair_rows", "pair_lr"} <= set(given):
         return {}
     if not isinstance(env, str) or not isinstance(env_args, dict):  # validate() names the bad setting
-        return {"screen": "none", "pair_rows": config.get("pair_rows", 0)}
+        return {"screen": "none", "rollout_design": "one", "pair_rows": config.get("pair_rows", 0)}
     probe = make_env(env, num_envs=1, **env_args)
     large = probe.n_agents > SCREEN_ABOVE
     filled: dict[str, Any] = {}
     if screen == "auto":
         filled["screen"] = "rollout" if large and probe.copy_state is not None else "none"
+    if design == "auto":
+        rollout_mode = config.get("mode", DiscoverConfig.mode) == "rollout"
+        filled["rollout_design"] = "group" if large and rollout_mode else "one"
     if "pair_rows" not in config:
         filled["pair_rows"] = PAIR_ROWS if large else 0
     rate = config.get("pair_lr", config.get("lr", DiscoverConfig.lr))

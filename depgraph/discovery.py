@@ -7,7 +7,8 @@ as written: for each ordered pair, a fresh data-collecting run with its own inde
 learners and that one pair's critic, for the same number of env steps (and so the same
 number of updates per pair); it is kept for comparison.  ``rollout`` mode measures the
 same xi on the simulator itself, by counterfactual rollouts, with no critics to learn
-(``depgraph.rollouts``).  Every mode measures a noise floor beside xi
+(``depgraph.rollouts``; above ``SCREEN_ABOVE`` agents by random groups of agents at
+once, ``depgraph.group_rollouts``).  Every mode measures a noise floor beside xi
 (``depgraph.significance``): the critic modes by placebo critics (``depgraph.critic_mode``),
 rollout mode by a repeated copy.  The settings live in ``depgraph.discover_config``.
 
@@ -32,6 +33,7 @@ import torch
 
 from depgraph.critic_mode import train_pairs
 from depgraph.discover_config import ACTION_SAMPLES, DiscoverConfig, check_action_play, check_screen
+from depgraph.group_rollouts import group_steps, group_xi
 from depgraph.pair_critics import ordered_pairs
 from depgraph.rollouts import action_choices, rollout_steps, rollout_xi
 from depgraph.significance import Evidence, placebo_evidence
@@ -73,15 +75,22 @@ def normalised(xi: np.ndarray, rule: str) -> np.ndarray:
 def measure_by_rollouts(
     config: DiscoverConfig, probe: VecEnv, samples: int, label: str, show_progress: bool
 ) -> tuple[np.ndarray, Evidence, int]:
-    """Rollout mode's xi and evidence (``depgraph.rollouts``), and the env steps they took
-    (``probe``: one copy of the env, for its sizes)."""
-    budget = rollout_steps(
-        probe.n_agents,
-        action_choices(probe, samples),
-        config.rollout_states,
-        config.rollout_repeats,
-        config.rollout_horizon,
-    )
+    """Rollout mode's xi and evidence by ``config.rollout_design`` (``depgraph.rollouts``,
+    ``depgraph.group_rollouts``), and the env steps they took (``probe``: one copy of the
+    env, for its sizes)."""
+    group = config.rollout_design == "group"
+    if group:
+        budget = group_steps(
+            config.group_states, config.group_worlds, config.group_copies, config.rollout_horizon
+        )
+    else:
+        budget = rollout_steps(
+            probe.n_agents,
+            action_choices(probe, samples),
+            config.rollout_states,
+            config.rollout_repeats,
+            config.rollout_horizon,
+        )
     taken = [0]
     with progress_bar(budget, label, show_progress, unit="step") as bar:
 
@@ -89,18 +98,30 @@ def measure_by_rollouts(
             taken[0] += k
             bar.update(k)
 
-        xi, evidence = rollout_xi(
-            config.env,
-            config.env_args,
-            seed=config.seed,
-            states=config.rollout_states,
-            repeats=config.rollout_repeats,
-            horizon=config.rollout_horizon,
-            gamma=config.gamma,
-            device=config.device,
-            advance=advance,
-            samples=samples,
+        common = dict(
+            seed=config.seed, horizon=config.rollout_horizon, gamma=config.gamma, device=config.device
         )
+        if group:
+            xi, evidence = group_xi(
+                config.env,
+                config.env_args,
+                states=config.group_states,
+                worlds=config.group_worlds,
+                copies=config.group_copies,
+                group_size=config.group_size,
+                advance=advance,
+                **common,
+            )
+        else:
+            xi, evidence = rollout_xi(
+                config.env,
+                config.env_args,
+                states=config.rollout_states,
+                repeats=config.rollout_repeats,
+                advance=advance,
+                samples=samples,
+                **common,
+            )
     return xi, evidence, taken[0]
 
 

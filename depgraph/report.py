@@ -200,7 +200,7 @@ def evidence_rows(
 
 
 SCREEN_NOTE = (
-    "a rollout screen ({states} states, horizon {horizon}) kept {kept:,} of {pairs:,} ordered pairs "
+    "a rollout screen ({states} states, horizon {horizon}, {design}) kept {kept:,} of {pairs:,} ordered pairs "
     "(rollout p at most {cut:g}) for the pair critics; the other {left:,} were not measured (no xi, "
     "no test: measured.npy, and blank in pairs.csv; xi.npy holds 0 there so that partitioners read a "
     "whole matrix)"
@@ -219,8 +219,9 @@ def screen_summary(screen: Screen, config: DiscoverConfig) -> dict[str, Any]:
         "env_steps": screen.env_steps,
         "wall_s": screen.wall_s,
         "note": SCREEN_NOTE.format(
-            states=config.rollout_states,
+            states=config.group_states if config.rollout_design == "group" else config.rollout_states,
             horizon=config.rollout_horizon,
+            design="agents in random groups" if config.rollout_design == "group" else "one agent at a time",
             kept=kept,
             pairs=n * (n - 1),
             cut=config.screen_p,

@@ -58,9 +58,36 @@ def sample_states(env: VecEnv, generator: torch.Generator) -> dict[str, Tensor]:
             for name, value in env.snapshot(rows).items():
                 states[name][rows] = value
             taken[rows] = True
-        env.step(env.random_actions(generator))
+        env.step_rewards(env.random_actions(generator))
         step += 1
     return states
+
+
+class StateCopies:
+    """``per_state`` copies of each sampled state of ``start`` (a :func:`sample_states`
+    snapshot), for a chunk of its rows at a time: one env per chunk size, built once."""
+
+    def __init__(
+        self, env_name: str, env_args: dict, start: dict[str, Tensor], per_state: int, seed: int, device: str
+    ):
+        self.env_name, self.env_args, self.start, self.per_state = env_name, env_args, start, per_state
+        self.seed, self.device = seed, device
+        self.envs: dict[int, VecEnv] = {}
+
+    def of(self, rows: Tensor) -> VecEnv:
+        S = len(rows)
+        if S not in self.envs:
+            self.envs[S] = make_env(
+                self.env_name,
+                num_envs=S * self.per_state,
+                seed=self.seed,
+                device=self.device,
+                autoreset_mode="disabled",
+                **self.env_args,
+            )
+        env = self.envs[S]
+        env.restore({k: v[rows].repeat_interleave(self.per_state, 0) for k, v in self.start.items()})
+        return env
 
 
 def rollout_steps(n_agents: int, n_actions: int, states: int, repeats: int, horizon: int) -> int:
@@ -114,23 +141,13 @@ def rollout_xi(
     worlds = repeats * A
     per_state = worlds * (A + 1)
     chunk = max(1, MAX_COPIES // per_state)
-    envs: dict[int, VecEnv] = {}
+    copies = StateCopies(env_name, env_args, start, per_state, seed, device)
     sums = PairSums(N)
     for j in range(N):
         for lo in range(0, states, chunk):
             rows = torch.arange(lo, min(lo + chunk, states), device=source.device)
             S = len(rows)
-            if S not in envs:
-                envs[S] = make_env(
-                    env_name,
-                    num_envs=S * per_state,
-                    seed=seed,
-                    device=device,
-                    autoreset_mode="disabled",
-                    **env_args,
-                )
-            env = envs[S]
-            env.restore({k: v[rows].repeat_interleave(per_state, 0) for k, v in start.items()})
+            env = copies.of(rows)
             first, returns = intervened_returns(
                 env, j, S, worlds, horizon, gamma, generator, advance, samples, repeat=True
             )
@@ -179,31 +196,45 @@ def intervened_returns(
         .to(dev)
     )
     values_of_j = torch.arange(C, device=dev).remainder_(A)  # the repeated copy takes value 0 again
-    returns = torch.zeros(S, worlds, C, N, device=dev)
+    choice = first[:, :, None, :].repeat(1, 1, C, 1)
+    choice[..., j] = values_of_j
+    return first, roll_forward(
+        env, first_step_actions(env, choice, candidates), horizon, gamma, generator, advance
+    )
+
+
+def roll_forward(
+    env: VecEnv,
+    first: Tensor,
+    horizon: int,
+    gamma: float,
+    generator: torch.Generator,
+    advance: Callable[[int], None] | None,
+) -> Tensor:
+    """The discounted local returns ``[S, W, C, N]`` of ``env``'s copies (``S`` states x
+    ``W`` worlds x ``C`` copies, in that order) over ``horizon`` steps from the first
+    actions ``first [S, W, C, N(, D)]``, under uniform play after it.  A world's copies
+    share every later draw, so they differ only in their first actions."""
+    S, W, C, N = first.shape[:4]
+    dev = env.device
+    returns = torch.zeros(S, W, C, N, device=dev)
     for t in range(horizon):
         if t == 0:
-            choice = first[:, :, None, :].repeat(1, 1, C, 1)
-            choice[..., j] = values_of_j
-            actions = first_step_actions(env, choice, candidates)
-        elif env.continuous:  # the same draw for every a_j: the copies of one world differ only in a_j
-            actions = env.uniform_actions((S, worlds, 1, N), generator).expand(
-                S, worlds, C, N, env.action_dim
-            )
+            actions = first
+        elif env.continuous:
+            actions = env.uniform_actions((S, W, 1, N), generator).expand(S, W, C, N, env.action_dim)
         else:
-            actions = (
-                torch.randint(0, A, (S, worlds, 1, N), generator=generator, device=generator.device)
-                .to(dev)
-                .expand(S, worlds, C, N)
-            )
-        _, _, rewards, terminated, truncated, _ = env.step(
+            draw = torch.randint(0, env.n_actions, (S, W, 1, N), generator=generator, device=generator.device)
+            actions = draw.to(dev).expand(S, W, C, N)
+        rewards, terminated, truncated = env.step_rewards(
             actions.reshape(-1, N, *actions.shape[4:]).contiguous()
         )
-        returns += gamma**t * rewards.view(S, worlds, C, N)
+        returns += gamma**t * rewards.view(S, W, C, N)
         if advance is not None:
             advance(env.num_envs)
         if bool((terminated | truncated).all()):
             break
-    return first, returns
+    return returns
 
 
 def influence_of(first: Tensor, returns: Tensor, A: int, repeats: int) -> Tensor:

@@ -102,7 +102,9 @@ class Evidence:
     """Per ordered pair ``[N, N]`` (zero diagonal): the noise floor, the test's p-value and
     its Holm adjustment, and the mode's own figures (``details``: rollout mode's standard
     error ``se`` over states and the shares of worlds in which a_j moved i's return by more
-    than the noise did, ``moved``, and by less, ``unmoved``; the critic modes' ``z``); per
+    than the noise did, ``moved``, and by less, ``unmoved``; its group design's ``se``, and
+    the shares of copies that moved i's return among those that moved j, ``moved``, and
+    those that did not, ``moved_without``; the critic modes' ``z``); per
     agent, the variance of its return in the same data.  ``test`` says how p was computed
     and ``scope`` what it saw, for the files discovery writes."""
 
@@ -161,6 +163,10 @@ def evidence_from(sums: PairSums, states: int) -> Evidence:
 ROLLOUT_TEST = (
     "count and sign tests over all worlds: a_j's change of i's return against a repeated copy's "
     "(the env's own noise); Holm over all pairs"
+)
+GROUP_TEST = (
+    "binomial test over the copies that kept a_i and moved i's return by more than a repeated copy's: "
+    "how often j was among the agents moved, against the chance q of moving it; Holm over all pairs"
 )
 PLACEBO_TEST = (
     "one-sided t test of log xi_ij against the level of row i's placebo critics (agent i with an agent "

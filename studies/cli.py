@@ -336,7 +336,8 @@ def run_discover(args: argparse.Namespace) -> None:
     if args.mode == "rollout" and (args.steps is not None or args.num_envs is not None):
         raise InvalidInput(
             "--steps and --num-envs do not apply to --mode rollout; its budget is "
-            "--set rollout_states=N, rollout_repeats=N and rollout_horizon=N"
+            "--set rollout_states=N, rollout_repeats=N and rollout_horizon=N (above 12 agents "
+            "group_states=N, group_worlds=N and group_copies=N)"
         )
     config = discover_config(overrides)
     Threshold.parse(config.threshold)

@@ -21,7 +21,9 @@ envs:
   - {name: bcn, label: bcn-4x4, args: {rows: 4, cols: 4}}
   - {name: bcn, label: bcn-6x6, args: {rows: 6, cols: 6}}
 discovery:
-  set: {mode: rollout}
+  # one agent at a time, as `results/scale` was made (the group design, the default above
+  # 12 agents since, finds the same lines; BENCHMARKS.md, "Rollout discovery at 100 agents")
+  set: {mode: rollout, rollout_design: one}
 partitions:
   top: 1
   fixed: []
