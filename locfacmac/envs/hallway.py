@@ -72,6 +72,12 @@ DISCOVER_DEFAULTS = {
     # 6 of the 12-agent hallway's 9 edges below the noise floor, 4,096 clear all of them
     # (f1 1 on seeds 0-4, about 9 s; BENCHMARKS.md, "Discovery you can trust")
     "rollout_states": 4096,
+    # the group design (above 12 agents): at its 2,048 states the 48-agent hallway kept 14
+    # of 36 edges; 16,384 states with 4 agents moved per copy keep them (BENCHMARKS.md,
+    # "Rollout discovery at 100 agents"): fewer moved leave more copies where one member
+    # alone changes whether its group arrives together
+    "group_states": 16384,
+    "group_size": 4.0,
 }
 
 ACTIVE, SCORED, FAILED = 0, 1, 2
