@@ -106,7 +106,7 @@ class BCNConfig:
 # Above this many robots the (landmark, robot) and collision terms gather their pairs by
 # index instead of one product with a dense [6N, 2P] map, which grows as N^2: at 36
 # robots 2x faster, at 100 six times; at 9 the product is a little faster and at 16 they
-# are even (BENCHMARKS.md, "bcn at 100 robots").
+# are even (BENCHMARKS.md, "Rollout discovery at 100 agents").
 GATHER_ABOVE = 16
 
 # Rows of the internal state tensor [6, B, N].
