@@ -34,8 +34,12 @@ CASES = [
     ),
     (["envs", "step", "--env", "pettingzoo/json"], "module 'json' has no parallel_env factory"),
     (
-        ["envs", "step", "--env", TINY, "--env-arg", 'actions="box"'],
-        "Box action space; this adapter takes Discrete",
+        ["envs", "step", "--env", TINY, "--env-arg", 'actions="unbounded"'],
+        "agent 'a' has an unbounded Box action; continuous actions are shares",
+    ),
+    (
+        ["envs", "step", "--env", TINY, "--env-arg", 'actions="mixed"'],
+        "this adapter takes Discrete actions for every agent, or a Box for every agent",
     ),
     (["envs", "step", "--env", TINY, "--env-arg", "colour=3"], "cannot be built with {'colour': 3}"),
     (

@@ -94,6 +94,46 @@ def test_the_pettingzoo_adapter_matches_mpe2_simple_spread():
     assert torch.equal(plain.global_state(), plain.observe().reshape(B, -1))  # no state() asked for
 
 
+def test_the_pettingzoo_adapter_takes_box_actions_as_shares_of_each_range():
+    env = make_env(TINY, num_envs=2, seed=0, autoreset_mode="disabled", actions="box")
+    assert (env.continuous, env.n_actions, env.action_text()) == (
+        True,
+        0,
+        "continuous, 2 per agent in [-1, 1]",
+    )
+    # a's first number in [0, 4]: shares -1, 0 and 0.5 are 0, 2 and 3; a share of 3 is clipped to 4
+    shares = torch.tensor([[[-1.0, 1.0], [0.0, 0.0], [0.5, -1.0]], [[3.0, 0.0], [1.0, 0.0], [-1.0, 0.0]]])
+    obs, _, rewards, *_ = env.step(shares)
+    assert obs[:, 0, :2].tolist() == [[0.0, 1.0], [4.0, 5.0]]  # a's level and level + 1
+    assert obs[:, 1].tolist() == [[2.0, 3.0, 4.0], [4.0, 5.0, 6.0]]
+    assert rewards.tolist() == [[-2.0, -1.0, -3.0], [0.0, -4.0, -4.0]]  # minus |first - next's first|
+
+
+def test_pettingzoo_box_actions_step_as_mpe2_does_and_train(tmp_path):
+    mpe2 = pytest.importorskip("mpe2.simple_spread_v4")
+    B, settings = 2, {"N": 3, "max_cycles": 10, "continuous_actions": True}
+    env = make_env(
+        "pettingzoo/mpe2.simple_spread_v4", num_envs=B, seed=0, autoreset_mode="disabled", **settings
+    )
+    raw = [mpe2.parallel_env(**settings) for _ in range(B)]
+    names = raw[0].possible_agents
+    [r.reset(seed=s) for r, s in zip(raw, draw_seeds(seeded(0), B))]
+    assert env.action_dim == 5  # no-op and four pushes, each in [0, 1]
+    shares = torch.rand(10, B, 3, 5, generator=seeded(1)) * 2 - 1
+    for t in range(10):
+        obs, _, rewards, *_ = env.step(shares[t])
+        for i in range(B):
+            given = {a: (shares[t, i, j].numpy() + 1) / 2 for j, a in enumerate(names)}
+            o, r, *_ = raw[i].step(given)
+            assert np.allclose(obs[i].numpy(), [o[a] for a in names], atol=1e-6)
+            assert np.allclose(rewards[i].numpy(), [r[a] for a in names], atol=1e-6)
+    args = ["--env", "pettingzoo/mpe2.simple_spread_v4", "--env-arg", "N=2", "--env-arg", "max_cycles=10"]
+    args += ["--env-arg", "continuous_actions=true"]
+    locfac("train", *args, "--alg", "facmac", "--steps", "300", "--quiet", "--out", "run", cwd=tmp_path)
+    said = locfac("evaluate", "--checkpoint", "run/final.pt", "--episodes", "2", cwd=tmp_path)
+    assert said.startswith("greedy return over 2 episodes"), said
+
+
 @pytest.mark.parametrize("kind", ["discrete", "continuous"])
 def test_the_vmas_adapter_steps_as_raw_vmas_does(kind):
     vmas = pytest.importorskip("vmas")

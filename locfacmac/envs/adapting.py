@@ -1,7 +1,8 @@
 """What every environment that is not built in is made of, below the adapters and the
 name lookup (``locfacmac.envs.external``), so that neither imports the other: seeds for
 a wrapped library's own random state, the settings config, importing the user's module,
-and the registry entry built from a factory, its settings checked by building one copy.
+the ranges that continuous shares map onto, and the registry entry built from a factory,
+its settings checked by building one copy.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import torch
 
 from groundwork.errors import InvalidInput
@@ -28,6 +30,25 @@ def draw_seeds(generator: torch.Generator, n: int) -> list[int]:
     """``n`` seeds for a wrapped library's own random state, drawn from an adapter's
     generator: the adapter's seed, and a checkpoint of its generator, decide the episodes."""
     return torch.randint(0, SEED_RANGE, (n,), generator=generator).tolist()
+
+
+def action_ranges(owner: str, spaces: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The midpoints and half-widths, ``[N, D]`` float32 each, of every agent's flat Box
+    action (one size for all; ``spaces`` maps agent names to them, in order).  The adapters
+    take continuous actions as shares in [-1, 1] of each component's range, so that one
+    bound fits every env: -1 is the low end, +1 the high end."""
+    shapes = {agent: getattr(space, "shape", None) for agent, space in spaces.items()}
+    if any(len(shape or ()) != 1 for shape in shapes.values()) or len(set(shapes.values())) != 1:
+        raise InvalidInput(f"{owner}: agents need one flat Box action of the same size each, got {shapes}")
+    low = np.stack([np.broadcast_to(np.asarray(s.low, np.float32), s.shape) for s in spaces.values()])
+    high = np.stack([np.broadcast_to(np.asarray(s.high, np.float32), s.shape) for s in spaces.values()])
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+        unbounded = next(a for a, s in spaces.items() if not np.isfinite([s.low, s.high]).all())
+        raise InvalidInput(
+            f"{owner}: agent {unbounded!r} has an unbounded Box action; continuous actions are "
+            "shares of each component's range, so every bound must be finite"
+        )
+    return (high + low) / 2, (high - low) / 2
 
 
 @dataclass(frozen=True)

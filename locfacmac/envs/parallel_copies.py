@@ -6,8 +6,12 @@ The other direction from ``locfacmac.envs.pettingzoo_adapter``.  Named
 keyword arguments, besides this adapter's own ``episode_limit``.
 
 - Agents are ``possible_agents`` in order.  Every agent needs a ``Discrete`` action space
-  with the same number of actions, and a ``Box`` observation space; observations are
-  flattened and zero-padded to the widest.  Spaces are checked when the env is built.
+  with the same number of actions, or every agent a flat ``Box`` of the same size (as
+  MPE2's ``continuous_actions=True`` gives), and a ``Box`` observation space; observations
+  are flattened and zero-padded to the widest.  Spaces are checked when the env is built.
+- Continuous actions are given here as shares of each component's range, every one in
+  [-1, 1] (-1 the Box's low end, +1 its high end), as the VMAS adapter takes them, so
+  that one bound fits every env; a Box without finite bounds is refused.
 - An agent that leaves before the others is masked from the step after: zero
   observation, zero reward, its actions ignored (``present`` says who is still in).  A copy's episode ends when its last agent leaves; the env's own
   truncation at the episode limit is the contract's truncation, anything earlier ends the
@@ -33,7 +37,7 @@ from torch import Tensor
 
 from groundwork.configs import positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs.adapting import draw_seeds, external_entry, import_module
+from locfacmac.envs.adapting import action_ranges, draw_seeds, external_entry, import_module
 from locfacmac.envs.base import VecEnv
 
 STATES = ("env", "observations")  # the global state: the env's state() where it has one, or all observations
@@ -62,7 +66,7 @@ class ParallelEnvCopies(VecEnv):
         first = self.copies[0]
         self.agent_names = list(first.possible_agents)
         self.n_agents = len(self.agent_names)
-        self.n_actions, self._action_start = self._check_actions_spaces(first)
+        self._check_actions_spaces(first)
         self._obs_widths = self._check_observation_spaces(first)
         self.obs_dim = max(self._obs_widths)
         self.episode_limit = self._episode_limit(first, episode_limit)
@@ -92,19 +96,29 @@ class ParallelEnvCopies(VecEnv):
                 )
         return found
 
-    def _check_actions_spaces(self, env: Any) -> tuple[int, int]:
+    def _check_actions_spaces(self, env: Any) -> None:
+        """Discrete actions (``n_actions``, and the spaces' first action) or continuous ones
+        (``action_dim``, and the ranges the shares map onto)."""
         from gymnasium import spaces
 
-        counts = {
-            a: (int(s.n), int(s.start))
-            for a, s in zip(self.agent_names, self._spaces(env, "action", spaces.Discrete))
-        }
+        found = {a: env.action_space(a) for a in self.agent_names}
+        if all(isinstance(s, spaces.Box) for s in found.values()):
+            self._action_mid, self._action_half = action_ranges(self.name, found)
+            self.n_actions, self.action_dim = 0, int(self._action_mid.shape[1])
+            return
+        if not all(isinstance(s, spaces.Discrete) for s in found.values()):
+            kinds = {a: type(s).__name__ for a, s in found.items()}
+            raise InvalidInput(
+                f"{self.name}: agents' action spaces are {kinds}; this adapter takes Discrete actions "
+                "for every agent, or a Box for every agent"
+            )
+        counts = {a: (int(s.n), int(s.start)) for a, s in found.items()}
         if len(set(counts.values())) > 1:
             raise InvalidInput(
                 f"{self.name}: agents differ in their actions ({counts}); the VecEnv contract has one "
                 "Discrete(n) for every agent"
             )
-        return next(iter(counts.values()))
+        self.n_actions, self._action_start = next(iter(counts.values()))
 
     def _check_observation_spaces(self, env: Any) -> list[int]:
         from gymnasium import spaces
@@ -144,7 +158,10 @@ class ParallelEnvCopies(VecEnv):
     def _advance(self, actions: Tensor, live: Tensor) -> tuple[Tensor, Tensor]:
         rewards = np.zeros((self.num_envs, self.n_agents), dtype=np.float32)
         terminated = np.zeros(self.num_envs, dtype=bool)
-        chosen = (actions + self._action_start).tolist()
+        if self.continuous:  # [B, N, D] shares in [-1, 1] onto each agent's Box
+            chosen = list(self._action_mid + actions.cpu().numpy() * self._action_half)
+        else:
+            chosen = (actions + self._action_start).tolist()
         for i in live.nonzero().flatten().tolist():
             env = self.copies[i]
             step = {agent: chosen[i][j] for j, agent in enumerate(self.agent_names) if agent in env.agents}

@@ -40,7 +40,7 @@ from torch import Tensor
 
 from groundwork.configs import positive_int
 from groundwork.errors import InvalidInput
-from locfacmac.envs.adapting import draw_seeds, external_entry, import_module
+from locfacmac.envs.adapting import action_ranges, draw_seeds, external_entry, import_module
 from locfacmac.envs.base import CLOCKS, VecEnv, action_kind
 from locfacmac.envs.drawing import figure_to_array, new_figure
 
@@ -165,16 +165,12 @@ class VmasEnv(VecEnv):
 
     def _action_size(self) -> int:
         """Every agent's Box action size (one for all), and the ranges its [-1, 1] maps to."""
-        sizes = {agent.name: space.shape for agent, space in zip(self.world.agents, self.world.action_space)}
-        if any(len(shape or ()) != 1 for shape in sizes.values()) or len(set(sizes.values())) != 1:
-            raise InvalidInput(
-                f"{self.name}: agents need one flat Box action of the same size each, got {sizes}"
-            )
-        low = torch.stack([torch.as_tensor(space.low) for space in self.world.action_space])
-        high = torch.stack([torch.as_tensor(space.high) for space in self.world.action_space])
-        self._action_mid = ((high + low) / 2).float().to(self.device)  # [N, D]
-        self._action_half = ((high - low) / 2).float().to(self.device)
-        return int(low.shape[1])
+        mid, half = action_ranges(
+            self.name, {agent.name: space for agent, space in zip(self.world.agents, self.world.action_space)}
+        )
+        self._action_mid = torch.from_numpy(mid).to(self.device)  # [N, D]
+        self._action_half = torch.from_numpy(half).to(self.device)
+        return int(mid.shape[1])
 
     def _vmas_actions(self, actions: Tensor) -> list[Tensor]:
         """``[B, N]`` integers or ``[B, N, D]`` shares in [-1, 1] as VMAS takes them: one
