@@ -327,7 +327,8 @@ def write_report(
         f"{', '.join(study.algorithms)} on "
         f"{', '.join(f'{e.key} ({e.steps or study.steps:,} env steps per cell)' for e in study.envs)}, "
         f"seeds {list(study.seeds)}, kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
-        "Loc-FACMAC against the baselines: `comparisons.csv`; the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.",
+        + ("Loc-FACMAC against the baselines: `comparisons.csv`; " if compares(study) else "")
+        + "the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.",
         "",
     ]
     every_claim = []
@@ -343,12 +344,18 @@ def write_report(
     if dividend:
         lines += dividend
         write_text(out / "scaling.csv", csv_text(scaling, SCALING_COLUMNS))
+        lines[2] += " The locality dividend's margins and trend: `scaling.csv`."
     failed = [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
     if failed:
         lines += ["## Failed cells", "", *failed, ""]
     path = write_text(out / "report.md", "\n".join(lines))
     write_html(path)
     return path
+
+
+def compares(study: StudyConfig) -> bool:
+    """Whether the study trains Loc-FACMAC and a baseline, so ``comparisons.csv`` has rows."""
+    return "locfacmac" in study.algorithms and any(a != "locfacmac" for a in study.algorithms)
 
 
 def copy_report(out: Path, dest: Path) -> Path:

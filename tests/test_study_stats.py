@@ -157,3 +157,16 @@ def test_settings_are_a_dimension_of_the_grid_with_their_own_paths_and_variants(
     )
     with pytest.raises(InvalidInput, match="study setting paper: train.env is set per cell"):
         study_from_mapping({"settings": {"paper": {"env": "bcn"}}})
+
+
+def test_the_report_names_comparisons_only_where_loc_facmac_meets_a_baseline():
+    from studies.report import compares
+
+    def study(*algorithms):
+        return study_from_mapping(
+            {"envs": [{"name": "hallway"}], "algorithms": list(algorithms), "discovery": {"enabled": False}}
+        )
+
+    assert compares(study("locfacmac", "qmix"))
+    assert not compares(study("locfacmac"))
+    assert not compares(study("lomaq", "qmix"))
