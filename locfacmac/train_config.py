@@ -95,18 +95,24 @@ RECIPE: dict[str, Any] = {
 # each of the N mixers), and the replay holds as many agent-steps as a 12-agent team's
 # (5,000 episodes of 100 carts would hold about 7.8 GB).  At 48 carts 16 pieces reached
 # 90% of the reference at 60k steps, where 64 had reached 72% at 125k in the same wall
-# time; at 100 carts training runs at 147 env steps/s against 23.  Teams of 12 or fewer
-# keep RECIPE.
+# time; at 100 carts training runs at 147 env steps/s against 23.  The soft target rate is
+# at most 0.05 there (the discrete actor-critic's is 0.5 otherwise): at 0.5 bcn 6 x 6 seed 0
+# peaked at 56% of the reference in 500k steps and 48 carts seed 2 diverged, at 0.05 both
+# met their goals on 3 of 3 seeds (80% by 80k steps, 90% by 450k).  Teams of 12 or fewer
+# keep RECIPE: on 6 carts 0.05 was slower (seed 0 at 89.5% for 300k steps).
 RECIPE_TEAM = 12
 RECIPE_LEAST_PIECES = 8
+RECIPE_TEAM_TARGET_RATE = 0.05
 BUFFER_EPISODES = 5000  # the replay's size in episodes
 
 
-def recipe_for_team(n_agents: int, buffer_episodes: int) -> dict[str, Any]:
-    """The recipe's settings that change with the team's size (none for 12 agents or fewer)."""
+def recipe_for_team(n_agents: int, buffer_episodes: int, target_rate: float) -> dict[str, Any]:
+    """The recipe's settings that change with the team's size (none for 12 agents or fewer);
+    ``target_rate`` is the learner's own, kept where it is already slower (QMIX's 0.01)."""
     if n_agents <= RECIPE_TEAM:
         return {}
     return {
+        "target_update_rate": min(target_rate, RECIPE_TEAM_TARGET_RATE),
         "batch_size": max(RECIPE_LEAST_PIECES, round(RECIPE["batch_size"] * RECIPE_TEAM / n_agents)),
         "mixer_reads": "neighbourhood",
         "buffer_episodes": max(RECIPE["batch_size"], round(buffer_episodes * RECIPE_TEAM / n_agents)),
@@ -425,7 +431,9 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
             config["kappa"] = 0  # no graph to count hops on: a first `locfac train --env ENV` still runs
     if profile == "recipe" and config["chunk_len"] > 0:  # the replay learners' pieces, not PPO's rollouts
         probe = probe or make_env(given["env"], num_envs=1, **env_args)
-        team = recipe_for_team(probe.n_agents, config.get("buffer_episodes", BUFFER_EPISODES))
+        team = recipe_for_team(
+            probe.n_agents, config.get("buffer_episodes", BUFFER_EPISODES), config["target_update_rate"]
+        )
         config.update({k: v for k, v in team.items() if k not in given})
     config["partition"] = PartitionSpec.parse(partition)
     config["graph"] = GraphSpec.parse(given.get("graph"))

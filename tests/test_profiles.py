@@ -113,6 +113,15 @@ def test_a_large_team_keeps_the_users_pieces_and_the_other_profiles_own():
     assert (whole.batch_size, whole.mixer_reads) == (64, "state")
 
 
+def test_a_large_team_gets_a_slower_target_but_keeps_a_slower_learners_own():
+    carts = {"env": "multi_cartpole", "env_args": {"n_agents": 48}}
+    assert resolve_train_config(carts).target_update_rate == 0.05
+    assert resolve_train_config({**carts, "alg": "lomaq"}).target_update_rate == 0.01
+    assert resolve_train_config({**carts, "target_update_rate": 0.5}).target_update_rate == 0.5
+    assert resolve_train_config({**carts, "profile": "paper"}).target_update_rate == 0.5
+    assert resolve_train_config({"env": "hallway"}).target_update_rate == 0.5  # 12 agents
+
+
 def test_the_users_settings_beat_every_profile():
     assert resolve_train_config({"env": "hallway", "profile": "tuned"}).epsilon_anneal_steps == 10_000
     assert resolve_train_config({"env": "hallway"}).epsilon_anneal_steps == 30_000

@@ -8,7 +8,9 @@
 # neighbourhood's observations, not the global state, so a cell's cost per agent-step
 # stays flat in N; and every cell learns from 64 pieces per update, the recipe's for a
 # small team, where the recipe itself takes fewer for a large one: the same experience
-# and the same updates at every N, so N is the one thing that changes.  The report's
+# and the same updates at every N.  The soft target rate follows the recipe: 0.05 above
+# 12 agents for Loc-FACMAC and FACMAC (0.5 for 12 or fewer), LOMAQ's own 0.01 at every
+# N, the rate each learner learns a team of that size at by default.  The report's
 # "Locality dividend" section draws the share of the reference against N per algorithm
 # and says whether Loc-FACMAC's margin over FACMAC grows with N.
 name: scale
