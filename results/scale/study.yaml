@@ -31,6 +31,7 @@ discovery:
   seed: 0
   set:
     mode: rollout
+    rollout_design: one
 partitions:
   top: 1
   fixed: []
