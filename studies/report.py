@@ -319,6 +319,7 @@ def write_report(
 ) -> Path:
     """Figures under ``figures/`` and ``report.md``; returns the report's path."""
     done = sum(r["status"] == "done" for r in rows)
+    dividend, scaling = dividend_section(out, cells, rows, table)
     lines = [
         f"# Study: {study.name}",
         "",
@@ -328,7 +329,8 @@ def write_report(
         f"{', '.join(f'{e.key} ({e.steps or study.steps:,} env steps per cell)' for e in study.envs)}, "
         f"seeds {list(study.seeds)}, kappa {list(study.kappas)}. Per cell: `results.csv`; across seeds: `aggregates.csv`; "
         + ("Loc-FACMAC against the baselines: `comparisons.csv`; " if compares(study) else "")
-        + "the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`.",
+        + "the paper's claims: `claims.csv`; for marl-eval: `marl_eval.json`."
+        + (" The locality dividend's margins and trend: `scaling.csv`." if dividend else ""),
         "",
     ]
     every_claim = []
@@ -340,11 +342,9 @@ def write_report(
         every_claim += claims
         lines += env_section(out, study, entry.key, env_cells, env_rows, env_table, claims)
     write_text(out / "claims.csv", csv_text(every_claim, CLAIM_COLUMNS))
-    dividend, scaling = dividend_section(out, cells, rows, table)
     if dividend:
         lines += dividend
         write_text(out / "scaling.csv", csv_text(scaling, SCALING_COLUMNS))
-        lines[2] += " The locality dividend's margins and trend: `scaling.csv`."
     failed = [f"- `{c.path}`: {r['error']}" for r, c in zip(rows, cells) if r["status"] == "failed"]
     if failed:
         lines += ["## Failed cells", "", *failed, ""]

@@ -42,8 +42,9 @@ def action_ranges(owner: str, spaces: Mapping[str, Any]) -> tuple[np.ndarray, np
         raise InvalidInput(f"{owner}: agents need one flat Box action of the same size each, got {shapes}")
     low = np.stack([np.broadcast_to(np.asarray(s.low, np.float32), s.shape) for s in spaces.values()])
     high = np.stack([np.broadcast_to(np.asarray(s.high, np.float32), s.shape) for s in spaces.values()])
-    if not (np.isfinite(low).all() and np.isfinite(high).all()):
-        unbounded = next(a for a, s in spaces.items() if not np.isfinite([s.low, s.high]).all())
+    bounded = (np.isfinite(low) & np.isfinite(high)).all(1)
+    if not bounded.all():
+        unbounded = list(spaces)[int(np.argmin(bounded))]
         raise InvalidInput(
             f"{owner}: agent {unbounded!r} has an unbounded Box action; continuous actions are "
             "shares of each component's range, so every bound must be finite"
