@@ -4,17 +4,24 @@ with a placebo critic beside each pair critic for the noise floor.
 Independent Q-learners (on continuous actions, uniform play) fill a replay buffer while
 the pair critics q_i^j learn from it (``depgraph.pair_critics``).  With ``critic_floor``
 placebo critics of (i, N + j) learn beside them (``placebos_per_agent`` per agent): agent
-j as it was in another episode of the same replay batch, at the same step (a ghost).  It sees that
+j as it was in another episode of the replay, at the same step (a ghost).  It sees that
 episode's j and acts j's action there, so its history and actions hang together as j's
 do (its next observation answers its action, which is what feeds a critic's spurious
 a_j spread back through its bootstrap target), yet nothing it does reaches agent i.  A
 placebo that kept j's history and drew another action instead was measured first: its
 xi came out 3 to 20 times below that of carts without springs, because j's next
 observation answers a_j and not the drawn action (BENCHMARKS.md, "Discovery you can
-trust").  Episodes are paired in order of length, each with one at least as long where
-there is one, and a ghost's rows past its own episode's last step-but-one are left out
-of its critic's loss and xi.  The placebo critics are more groups of the same grouped
-network, trained on the same batches and targets;
+trust").  Where the ghosts come from is ``ghosts``.  "batch" (the default): each batch's
+episodes are paired in order of length, each with one at least as long where there is
+one.  "fixed": each episode has one partner for as long as both are held (the next slot
+of the replay ring), as a real j is i's companion in every batch that draws the episode.
+A critic learns its data's pairings by heart: on carts without springs the pair critics'
+xi stood 2.2 to 3.6 times above that of "batch" ghosts, and 0.7 to 0.8 times that of
+"fixed" ones, which are the right null but also raise the floor under real edges
+(BENCHMARKS.md, "the critics' floor").  A ghost's rows past its own episode's last
+step-but-one are left out of its critic's loss and xi, unless its episode outlasts i's.
+The placebo critics are more groups of the same grouped network, trained on the same
+batches and targets;
 ``depgraph.significance.placebo_evidence`` tests xi against them.
 """
 
@@ -99,8 +106,9 @@ class PairRun:
 
 
 def partners(mask: Tensor) -> Tensor:
-    """``[B]``: for each episode of a batch, the episode its ghosts come from: the next
-    longer one (or as long) in order of length, the longest taking the second longest."""
+    """``[B]``: for each episode of a batch, the episode its ghosts come from under
+    ``ghosts="batch"``: the next longer one (or as long) in order of length, the longest
+    taking the second longest."""
     lengths = mask.sum(1)
     order = torch.sort(lengths, descending=True, stable=True).indices
     partner = torch.empty_like(order)
@@ -121,30 +129,61 @@ class PairView:
     ghost_steps: Tensor | None
 
 
+def replay_draw(run: Run, config: DiscoverConfig) -> tuple[EpisodeBatch, EpisodeBatch | None]:
+    """A replay batch and, with ``critic_floor`` and ``ghosts="fixed"``, each of its
+    episodes' partner, the episode its ghosts come from
+    (``EpisodeBuffer.sample_with_partners``); under ``ghosts="batch"`` the partners are
+    found in the batch itself (:func:`partners`)."""
+    if config.critic_floor and config.ghosts == "fixed":
+        return run.buffer.sample_with_partners(run.config.batch_size, run.generator)
+    return run.buffer.sample(run.config.batch_size, run.generator), None
+
+
 def pair_view(
-    batch: EpisodeBatch, inputs: Tensor, run: Run, config: DiscoverConfig, targets: bool = True
+    batch: EpisodeBatch,
+    partner: EpisodeBatch | None,
+    run: Run,
+    config: DiscoverConfig,
+    targets: bool = True,
 ) -> PairView:
-    """The pair critics' view of ``batch``: the learners' ``inputs`` (or the bare
-    observations without ``pair_last_action``), the actions, the learners' greedy actions
-    where ``targets`` are to be computed with them, and with ``critic_floor`` the ghosts
-    (module docstring)."""
-    seen = inputs if config.pair_last_action else batch.obs
-    greedy = None
-    if targets and config.pair_policy == "greedy":
-        with torch.no_grad():  # the targets' actions: no gradient flows to the learners
-            greedy = run.learner.policy.unroll(inputs, batch.input_lengths).argmax(-1)  # [B, T+1, N]
+    """The pair critics' view of ``batch``: the learners' inputs (or the bare observations
+    without ``pair_last_action``), the actions, the learners' greedy actions where
+    ``targets`` are to be computed with them, and with ``critic_floor`` the ghosts, from
+    the ``partner`` batch or, without one, from the batch's other episodes (module
+    docstring)."""
+    greedy_targets = targets and config.pair_policy == "greedy"
+
+    def read(episodes: EpisodeBatch) -> tuple[Tensor, Tensor | None]:
+        if not (config.pair_last_action or greedy_targets):
+            return episodes.obs, None
+        inputs = run.learner.inputs.episodes(episodes.obs, episodes.actions)
+        greedy = None
+        if greedy_targets:
+            with torch.no_grad():  # the targets' actions: no gradient flows to the learners
+                greedy = run.learner.policy.unroll(inputs, episodes.input_lengths).argmax(-1)  # [B, T+1, N]
+        return (inputs if config.pair_last_action else episodes.obs), greedy
+
+    seen, greedy = read(batch)
     if not config.critic_floor:
         return PairView(seen, batch.actions, greedy, None)
-    other = partners(batch.mask)
     lengths = batch.mask.sum(1)
-    theirs = lengths[other]
+    if partner is None:  # the batch's own episodes: index what is already read
+        other = partners(batch.mask)
+        theirs_seen, theirs_acted, theirs = seen[other], batch.actions[other], lengths[other]
+        theirs_greedy = greedy[other] if greedy is not None else None
+    else:
+        (theirs_seen, theirs_greedy), theirs_acted, theirs = (
+            read(partner),
+            partner.actions,
+            partner.mask.sum(1),
+        )
     t = torch.arange(batch.mask.shape[1], device=lengths.device)[None, :]
     # a ghost counts while its episode runs on past the step, or outlasts this one
     counts = (t + 1 < theirs[:, None]) | (theirs >= lengths)[:, None]
     return PairView(
-        torch.cat([seen, seen[other]], 2),
-        torch.cat([batch.actions, batch.actions[other]], 2),
-        torch.cat([greedy, greedy[other]], 2) if greedy is not None else None,
+        torch.cat([seen, theirs_seen], 2),
+        torch.cat([batch.actions, theirs_acted], 2),
+        torch.cat([greedy, theirs_greedy], 2) if greedy is not None else None,
         (counts & batch.mask.bool()).to(batch.mask.dtype),
     )
 
@@ -268,15 +307,14 @@ def train_pairs(
         if len(run.buffer) < c.batch_size:
             continue
         for _ in range(config.updates_per_iteration):
-            batch = run.buffer.sample(c.batch_size, run.generator)
+            batch, partner = replay_draw(run, config)
             if learners_matter:
                 run.learner.update(batch, run.generator)
             for k in range(config.pair_updates):
                 if k:
-                    batch = run.buffer.sample(c.batch_size, run.generator)
+                    batch, partner = replay_draw(run, config)
                 steps = some_steps(Steps.of(batch.mask), config.pair_rows, run.generator)
-                inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
-                view = pair_view(batch, inputs, run, config)
+                view = pair_view(batch, partner, run, config)
                 rows = Steps.rows(view.seen, steps.taken)  # [V, N', in]
                 actions = Steps.rows(view.acted, steps.taken_flat)  # [V, N'] or [V, N', D]
                 targets = pair_targets(
@@ -300,10 +338,9 @@ def mean_influence(run: Run, critics: torch.nn.Module, config: DiscoverConfig, n
     P = critics.pairs.shape[0]
     total, count = (torch.zeros(P, dtype=torch.float64, device="cpu") for _ in range(2))
     for _ in range(config.xi_batches):
-        batch = run.buffer.sample(run.config.batch_size, run.generator)
+        batch, partner = replay_draw(run, config)
         steps = Steps.of(batch.mask)
-        inputs = run.learner.inputs.episodes(batch.obs, batch.actions)
-        view = pair_view(batch, inputs, run, config, targets=False)
+        view = pair_view(batch, partner, run, config, targets=False)
         spread = critics.spread(Steps.rows(view.seen, steps.taken), run.generator).double()  # [P', V]
         weights = row_weights(view, steps, n_pairs, P)
         weights = torch.ones_like(spread) if weights is None else weights.double()

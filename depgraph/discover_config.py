@@ -25,6 +25,7 @@ MODES = ("batched", "sequential", "rollout")
 # row 100 times smaller), so a global threshold or ranking sees only the loud rows.
 NORMALISE = ("none", "row")
 PAIR_POLICIES = ("greedy", "uniform")
+GHOSTS = ("batch", "fixed")  # where a placebo's ghost comes from (``depgraph.critic_mode``)
 # Which pairs the critic modes train a critic for: every ordered pair ("none"), or those a
 # screen by counterfactual rollouts leaves standing ("rollout", for envs whose copies can
 # be saved and restored); "auto" screens teams above SCREEN_ABOVE agents where the env can
@@ -115,6 +116,9 @@ class DiscoverConfig:
     # (``depgraph.critic_mode``); false trains the pair critics alone, at about half the cost
     critic_floor: bool = True
     placebos_per_agent: int = 2  # the critic modes' placebos per agent (at least 2 for a level per row)
+    # where a placebo's ghost comes from (``depgraph.critic_mode``): "batch", another episode
+    # of each replay batch, or "fixed", one partner episode for as long as both are held
+    ghosts: str = "batch"
     screen: str = "auto"  # see SCREENS
     # a screened pair gets a critic where its rollout p-value (uncorrected) is at most this:
     # loose, so that the critics, not the screen, decide which edges stand
@@ -191,6 +195,8 @@ class DiscoverConfig:
             raise InvalidInput(f"discover: pair_target_rate must be in (0, 1], got {self.pair_target_rate!r}")
         if not is_real(self.gamma) or not 0 <= self.gamma <= 1:
             raise InvalidInput(f"discover: gamma must be a number in [0, 1], got {self.gamma!r}")
+        if self.ghosts not in GHOSTS:
+            raise InvalidInput(f"discover: ghosts must be one of {', '.join(GHOSTS)}, got {self.ghosts!r}")
         if self.pair_policy not in PAIR_POLICIES:
             raise InvalidInput(
                 f"discover: pair_policy must be one of {', '.join(PAIR_POLICIES)}, got {self.pair_policy!r}"

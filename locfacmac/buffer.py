@@ -199,14 +199,26 @@ class EpisodeBuffer:
 
     def sample(self, batch_size: int, generator: torch.Generator) -> EpisodeBatch:
         """``batch_size`` distinct episodes (all of them if fewer are held), trimmed."""
+        slots, T = self._sampled_slots(batch_size, generator)
+        return self._slice(slots, T)
+
+    def sample_with_partners(
+        self, batch_size: int, generator: torch.Generator
+    ) -> tuple[EpisodeBatch, EpisodeBatch]:
+        """The episodes :meth:`sample` draws (the same draws) and, cut to the same steps,
+        each one's partner: the episode held in the next slot of the ring.  A partner stays
+        the same for as long as both episodes are held, whichever batch draws them."""
+        slots, T = self._sampled_slots(batch_size, generator)
+        return self._slice(slots, T), self._slice((slots + 1) % self.count, T)
+
+    def _sampled_slots(self, batch_size: int, generator: torch.Generator) -> tuple[Tensor, int]:
         if self.count == 0:
             raise ValueError("cannot sample from an empty buffer")
         take = min(batch_size, self.count)
         slots = torch.randperm(self.count, generator=generator, device=generator.device)[:take].to(
             self.device
         )
-        T = max(int(self.storage.mask.index_select(0, slots).sum(1).max()), 1)
-        return self._slice(slots, T)
+        return slots, max(int(self.storage.mask.index_select(0, slots).sum(1).max()), 1)
 
     def sample_chunks(
         self, batch_size: int, length: int, burn_in: int, generator: torch.Generator

@@ -109,6 +109,7 @@ def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tm
         (["--set", "normalise=column"], "discover: normalise must be one of none, row, got 'column'"),
         (["--set", "reward_reserve=1"], "discover: reward_reserve must be a share in [0, 1), got 1"),
         (["--set", "critic_floor=2"], "discover: critic_floor must be true or false, got 2"),
+        (["--set", "ghosts=random"], "discover: ghosts must be one of batch, fixed, got 'random'"),
         (["--set", "batch_size=1"], "discover: critic_floor needs batch_size of at least 2"),
     ],
 )

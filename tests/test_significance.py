@@ -16,7 +16,7 @@ from depgraph.discovery import discover
 from depgraph.graph import class_ratio, symmetrise
 from depgraph.report import discovered_graph, one_class
 from depgraph.significance import PairSums, evidence_from, holm, placebo_evidence
-from locfacmac.buffer import EpisodeBatch
+from locfacmac.buffer import EpisodeBatch, EpisodeBuffer
 from locfacmac.learners.common import Steps
 from studies.cli import main
 
@@ -84,6 +84,26 @@ def test_each_episodes_ghosts_come_from_another_episode_at_least_as_long_but_the
     assert (other != torch.arange(6)).all() and len(set(other.tolist())) >= 5
     longest = int(torch.argmax(lengths))
     assert all(lengths[other[b]] >= lengths[b] for b in range(6) if b != longest)
+
+
+def test_fixed_ghosts_come_from_the_same_partner_whichever_batch_draws_it():
+    # a real agent j is i's companion in every batch (ghosts="fixed"): the pair critics
+    # learn such pairings by heart, and placebos whose ghosts are drawn afresh cannot
+    buffer = EpisodeBuffer(6, 4, 2, 1, 2)
+    lengths = torch.tensor([3, 1, 4, 2, 4, 2])
+    obs = torch.arange(6.0)[:, None, None, None].expand(6, 5, 2, 1)
+    mask = (torch.arange(4)[None, :] < lengths[:, None]).float()
+    z = torch.zeros
+    buffer.insert(EpisodeBatch(obs, z(6, 5, 2), z(6, 4, 2, dtype=torch.long), z(6, 4, 2), z(6, 4), mask))
+    seen = {}
+    for seed in range(20):
+        drawn = buffer.sample(3, torch.Generator().manual_seed(seed))
+        batch, partner = buffer.sample_with_partners(3, torch.Generator().manual_seed(seed))
+        assert torch.equal(batch.obs, drawn.obs)  # the same draws as a plain sample
+        assert partner.mask.shape == batch.mask.shape
+        for episode, ghost in zip(batch.obs[:, 0, 0, 0].tolist(), partner.obs[:, 0, 0, 0].tolist()):
+            assert ghost != episode and seen.setdefault(episode, ghost) == ghost
+    assert len(seen) == 6 and sorted(seen.values()) == [float(k) for k in range(6)]
 
 
 def test_the_pair_targets_stop_at_the_episodes_end_unless_told_to_bootstrap_through_it():
@@ -177,9 +197,21 @@ def test_a_hallway_of_lone_walkers_depends_on_nothing_until_the_hold_back_rule_c
         assert (one_class(symmetrise(found.xi), config) is not None) == coupled
 
 
-def test_critic_mode_on_carts_without_springs_gives_no_edges_against_its_placebo_critics(tmp_path, capsys):
+@pytest.mark.parametrize("ghosts", ["batch", "fixed"])
+def test_critic_mode_on_carts_without_springs_gives_no_edges_against_its_placebo_critics(
+    tmp_path, capsys, ghosts
+):
     out = tmp_path / "null"
-    args = ["--env", "multi_cartpole", "--env-arg", "n_agents=3", "--env-arg", "spring_k=0"]
+    args = [
+        "--env",
+        "multi_cartpole",
+        "--env-arg",
+        "n_agents=3",
+        "--env-arg",
+        "spring_k=0",
+        "--set",
+        f"ghosts={ghosts}",
+    ]
     main(["discover", *args, "--steps", "12000", "--quiet", "--out", str(out)])
     summary = json.loads((out / "discovery.json").read_text())
     assert summary["edges"] == [] and summary["significance"]["significant_pairs"] == 0
