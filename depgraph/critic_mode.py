@@ -172,11 +172,8 @@ def pair_view(
         theirs_seen, theirs_acted, theirs = seen[other], batch.actions[other], lengths[other]
         theirs_greedy = greedy[other] if greedy is not None else None
     else:
-        (theirs_seen, theirs_greedy), theirs_acted, theirs = (
-            read(partner),
-            partner.actions,
-            partner.mask.sum(1),
-        )
+        theirs_seen, theirs_greedy = read(partner)
+        theirs_acted, theirs = partner.actions, partner.mask.sum(1)
     t = torch.arange(batch.mask.shape[1], device=lengths.device)[None, :]
     # a ghost counts while its episode runs on past the step, or outlasts this one
     counts = (t + 1 < theirs[:, None]) | (theirs >= lengths)[:, None]

@@ -29,8 +29,8 @@ envs: xi_ij over the variance of agent i's return in the same rollouts.
 
 The critic modes (``depgraph.critic_mode``) train placebo critics beside the pair
 critics: the same network, data, targets and updates, for agent i and a ghost of an
-agent j, j as it was in another episode of the replay, one partner per episode for as
-long as both are held (as a real j is i's companion in every batch).  The ghost's history
+agent j, j as it was in another episode of the replay (``ghosts``: another episode of
+each batch, or one fixed partner per episode).  The ghost's history
 and actions hang together as a real j's do, so its critic picks up the fitting noise a
 pair critic of a j that does not affect i would, yet nothing it does reaches i: its xi
 is what noise gives.  A few placebos per agent (``placebos_per_agent``, 2: the ghosts of
