@@ -76,10 +76,9 @@ def test_discovery_defaults_come_from_the_env_beneath_what_the_caller_gives():
 
 
 def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tmp_path):
-    # multi_cartpole's discovery defaults (ENV_DEFAULTS); 60000 steps because at 30000 one of
-    # seeds 0, 1, 2 put a non-neighbour pair at 0.6 of the weakest neighbour pair and Otsu
-    # took it in; at 60000 each of the three gave exactly the line, the weakest neighbour
-    # pair 3.8-4.9 times the strongest other pair (75-110 s each on 2 busy cores)
+    # multi_cartpole's discovery defaults (DISCOVER_DEFAULTS), whole: 160k steps of fresh play
+    # at 1 update per batch.  At 60k steps (a quarter of the updates) only one neighbour pair
+    # cleared its placebos' floor.
     main(
         [
             "discover",
@@ -87,8 +86,6 @@ def test_four_carts_on_springs_give_exactly_the_line_at_the_default_threshold(tm
             "multi_cartpole",
             "--env-arg",
             "n_agents=4",
-            "--steps",
-            "60000",
             "--quiet",
             "--out",
             str(tmp_path),

@@ -83,8 +83,15 @@ TUNED_DEFAULTS = {
 # it was all estimation noise.  Valuing uniform play on uniform data (a_j varied in every
 # state), without the last action in the inputs, with five times the critic updates and a
 # faster target, puts the weakest neighbour pair 3.8-4.9 times above the strongest other
-# pair (4 carts, 60000 steps, seeds 0-2).
+# pair (4 carts, 60000 steps, seeds 0-2).  Fresh play rather than replay: the pair critics
+# learn a real j's fixed pairing with i by heart where the placebos' ghosts, drawn afresh in
+# each batch, cannot be (4 carts without springs: null pairs 2.22x their placebos at 40k
+# steps and 4 updates per batch); the same updates on four times the play (160k steps, 1 per
+# batch) bring the null to 1.03-1.33x and keep the line's neighbours 8-11x theirs
+# (BENCHMARKS.md, "The critics' floor").
 DISCOVER_DEFAULTS = {
+    "steps": 160_000,
+    "updates_per_iteration": 1,
     "pair_policy": "uniform",
     "epsilon_finish": 1.0,
     "pair_last_action": False,

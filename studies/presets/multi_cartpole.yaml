@@ -6,8 +6,8 @@ name: multi_cartpole
 envs:
   - name: multi_cartpole
     args: {n_agents: 6}
-discovery:
-  steps: 60000
+# discovery: multi_cartpole's own defaults (160k steps of fresh play; BENCHMARKS.md,
+# "the critics' floor")
 partitions:
   top: 1
   fixed:
