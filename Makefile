@@ -24,8 +24,10 @@ demo: install
 tour: install
 	$(BIN)/locfac envs tour --out tour
 
+# Two workers, one thread each: the suite fits CI's 2 cores in about half the time of one
+# worker, and one OpenMP thread per worker keeps them from spinning against each other.
 test: install
-	$(BIN)/python -m pytest -q
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -n 2 --dist worksteal
 
 bench: install
 	$(BIN)/python -m benchmarks.env_throughput
