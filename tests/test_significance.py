@@ -215,7 +215,8 @@ def test_critic_mode_on_carts_without_springs_gives_no_edges_against_its_placebo
     main(["discover", *args, "--steps", "12000", "--quiet", "--out", str(out)])
     summary = json.loads((out / "discovery.json").read_text())
     assert summary["edges"] == [] and summary["significance"]["significant_pairs"] == 0
-    assert "placebo" in summary["significance"]["test"] and "12,0" in summary["significance"]["scope"]
+    assert "placebo" in summary["significance"]["test"] and summary["env_steps"] >= 12000
+    assert f"{summary['env_steps']:,} env steps" in summary["significance"]["scope"]
     assert "no dependency cleared the noise floor" in capsys.readouterr().out
     pairs = list(csv.DictReader(open(out / "pairs.csv")))
     assert len(pairs) == 6 and all(float(r["floor"]) > 0 and r["z"] for r in pairs)
