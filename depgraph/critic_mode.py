@@ -18,7 +18,7 @@ of the replay ring), as a real j is i's companion in every batch that draws the 
 A critic learns its data's pairings by heart: on carts without springs the pair critics'
 xi stood 2.2 to 3.6 times above that of "batch" ghosts, and 0.7 to 0.8 times that of
 "fixed" ones, which are the right null but also raise the floor under real edges
-(BENCHMARKS.md, "the critics' floor").  A ghost's rows past its own episode's last
+(BENCHMARKS.md, "The critic modes' floor").  A ghost's rows past its own episode's last
 step-but-one are left out of its critic's loss and xi, unless its episode outlasts i's.
 The placebo critics are more groups of the same grouped network, trained on the same
 batches and targets;

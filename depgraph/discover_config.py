@@ -87,7 +87,7 @@ class DiscoverConfig:
     # false: the pair targets bootstrap through the episode's end as through a truncation.  A
     # diagnostic: where the team's episode ends when its last agent does, agent j's action can
     # end i's episode, so it moves i's target wherever i's value after its own end is not
-    # exactly 0, a path that a placebo's ghost lacks (BENCHMARKS.md, "the critics' floor")
+    # exactly 0, a path that a placebo's ghost lacks (BENCHMARKS.md, "The critic modes' floor")
     pair_stop_at_end: bool = True
     xi_batches: int = 8  # replay batches averaged into xi at each of the xi_checkpoints
     xi_checkpoints: int = 1  # xi is averaged over this many points evenly spread over the second half

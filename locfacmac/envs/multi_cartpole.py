@@ -88,7 +88,7 @@ TUNED_DEFAULTS = {
 # each batch, cannot be (4 carts without springs: null pairs 2.22x their placebos at 40k
 # steps and 4 updates per batch); the same updates on four times the play (160k steps, 1 per
 # batch) bring the null to 1.03-1.33x and keep the line's neighbours 8-11x theirs
-# (BENCHMARKS.md, "The critics' floor").
+# (BENCHMARKS.md, "The critic modes' floor").
 DISCOVER_DEFAULTS = {
     "steps": 160_000,
     "updates_per_iteration": 1,

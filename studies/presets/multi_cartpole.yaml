@@ -7,7 +7,7 @@ envs:
   - name: multi_cartpole
     args: {n_agents: 6}
 # discovery: multi_cartpole's own defaults (160k steps of fresh play; BENCHMARKS.md,
-# "the critics' floor")
+# "The critic modes' floor")
 partitions:
   top: 1
   fixed:
