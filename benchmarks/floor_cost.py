@@ -6,7 +6,7 @@ figure is the median over ``--repeats`` of discovery's own wall time (``wall_s``
 discovery.json, no interpreter start-up).
 
     python -m benchmarks.floor_cost [--mode rollout] [--baseline-rev e867cd6] [--repeats 5]
-    python -m benchmarks.floor_cost --mode batched --repeats 3
+    python -m benchmarks.floor_cost --mode batched --repeats 3 [--case "40k steps"]
 """
 
 from __future__ import annotations
@@ -31,7 +31,15 @@ CASES = {  # per mode: (label, env arguments of `locfac discover`)
         ("multi_cartpole, 12 carts", ["--env", "multi_cartpole", "--env-arg", "n_agents=12"]),
         ("hallway, 12 agents", ["--env", "hallway"]),
     ),
-    "batched": (("multi_cartpole, 4 carts", ["--env", "multi_cartpole", "--env-arg", "n_agents=4"]),),
+    "batched": (
+        ("multi_cartpole, 4 carts", ["--env", "multi_cartpole", "--env-arg", "n_agents=4"]),
+        # what a user's 4-agent env gets: the general defaults' replay, one placebo per pair
+        (
+            "multi_cartpole, 4 carts, 40k steps at 4 updates per batch",
+            ["--env", "multi_cartpole", "--env-arg", "n_agents=4", "--steps", "40000"]
+            + ["--set", "updates_per_iteration=4"],
+        ),
+    ),
 }
 
 
@@ -51,6 +59,7 @@ def main() -> None:
         "--baseline-rev", default="e867cd6", help="rollout: a revision without the noise floor"
     )
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--case", help="only the cases whose label contains this")
     args = parser.parse_args()
     work = Path(tempfile.mkdtemp(prefix="locfac-floor-"))
     worst = 0.0
@@ -60,7 +69,7 @@ def main() -> None:
             sides = ((args.baseline_rev, baseline, []), ("today", ROOT, []))
         else:
             sides = (("no floor", ROOT, ["--set", "critic_floor=false"]), ("placebos", ROOT, []))
-        for label, env_args in CASES[args.mode]:
+        for label, env_args in (c for c in CASES[args.mode] if args.case is None or args.case in c[0]):
             times: dict[str, list[float]] = {name: [] for name, _, _ in sides}
             for k in range(args.repeats):
                 for name, tree, extra in sides:

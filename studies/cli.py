@@ -130,7 +130,8 @@ def build_parser() -> Parser:
     discover.add_argument(
         "--steps",
         type=int,
-        help="env steps of training (default 40000; hallway 400000, see depgraph.discovery)",
+        help="env steps of training (default 40000; hallway 400000, multi_cartpole 160000: each env's "
+        "discover_defaults)",
     )
     discover.add_argument(
         "--num-envs", type=int, help="episodes collected side by side (default 8; hallway 64)"
