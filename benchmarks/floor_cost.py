@@ -33,7 +33,7 @@ CASES = {  # per mode: (label, env arguments of `locfac discover`)
     ),
     "batched": (
         ("multi_cartpole, 4 carts", ["--env", "multi_cartpole", "--env-arg", "n_agents=4"]),
-        # what a user's 4-agent env gets: the general defaults' replay, one placebo per pair
+        # what a user's 4-agent env gets: the general defaults' replay (4 updates per batch)
         (
             "multi_cartpole, 4 carts, 40k steps at 4 updates per batch",
             ["--env", "multi_cartpole", "--env-arg", "n_agents=4", "--steps", "40000"]

@@ -11,15 +11,14 @@ a_j spread back through its bootstrap target), yet nothing it does reaches agent
 placebo that kept j's history and drew another action instead was measured first: its
 xi came out 3 to 20 times below that of carts without springs, because j's next
 observation answers a_j and not the drawn action (BENCHMARKS.md, "Discovery you can
-trust").  Where the ghosts come from is ``ghosts``.  "fixed" (the default): each episode
-has one partner for as long as both are held (the next slot of the replay ring), as a
-real j is i's companion in every batch that draws the episode.  "batch": each batch's
+trust").  Where the ghosts come from is ``ghosts``.  "batch" (the default): each batch's
 episodes are paired in order of length, each with one at least as long where there is
-one.  A critic learns its data's pairings by heart: on carts without springs the pair
-critics' xi stood 2.2 to 3.6 times above that of "batch" ghosts, which no critic sees
-twice, and 0.7 to 0.9 times that of "fixed" ones, which are the right null; they also
-raise the floor under real edges, which the default number of placebos per agent pays
-for (BENCHMARKS.md, "The critic modes' floor").  A ghost's rows past its own episode's last
+one.  "fixed": each episode has one partner for as long as both are held (the next slot
+of the replay ring), as a real j is i's companion in every batch that draws the episode.
+A critic learns its data's pairings by heart: on carts without springs the pair critics'
+xi stood 2.2 to 3.6 times above that of "batch" ghosts, and 0.7 to 0.8 times that of
+"fixed" ones, which are the right null but also raise the floor under real edges
+(BENCHMARKS.md, "The critic modes' floor").  A ghost's rows past its own episode's last
 step-but-one are left out of its critic's loss and xi, unless its episode outlasts i's.
 The placebo critics are more groups of the same grouped network, trained on the same
 batches and targets;

@@ -53,11 +53,6 @@ CONTINUOUS_DEFAULTS = {"pair_policy": "uniform", "epsilon_finish": 1.0}
 # samples in xi, and 2 found the 4-cart line as 5 did (within / across 4.2 against 4.3)
 # in 0.44x the time.
 ACTION_SAMPLES = {"rollout": 5, "batched": 2, "sequential": 2}
-# The critic modes' placebos in all, where the team is small enough that two per agent give
-# fewer: the t test's spread is estimated on M - N degrees of freedom, and on the 6-cart line
-# with fixed ghosts two per agent (6 degrees of freedom) passed 1 of seed 1's 5 edges, four
-# per agent (18) all 5 (BENCHMARKS.md, "The critic modes' floor")
-PLACEBOS_IN_ALL = 24
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -120,12 +115,10 @@ class DiscoverConfig:
     # the critic modes: a placebo critic beside every pair critic, the noise floor
     # (``depgraph.critic_mode``); false trains the pair critics alone, at about half the cost
     critic_floor: bool = True
-    # the critic modes' placebos per agent (at least 2 for a level per row).  Default: enough
-    # for PLACEBOS_IN_ALL, at most N - 1 (one per pair, twice the pair critics' work)
-    placebos_per_agent: int
-    # where a placebo's ghost comes from (``depgraph.critic_mode``): "fixed", one partner
-    # episode for as long as both are held, or "batch", another episode of each replay batch
-    ghosts: str = "fixed"
+    placebos_per_agent: int = 2  # the critic modes' placebos per agent (at least 2 for a level per row)
+    # where a placebo's ghost comes from (``depgraph.critic_mode``): "batch", another episode
+    # of each replay batch, or "fixed", one partner episode for as long as both are held
+    ghosts: str = "batch"
     screen: str = "auto"  # see SCREENS
     # a screened pair gets a critic where its rollout p-value (uncorrected) is at most this:
     # loose, so that the critics, not the screen, decide which edges stand
@@ -257,26 +250,18 @@ def discover_config(overrides: dict[str, Any]) -> DiscoverConfig:
 def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[str, Any]) -> dict[str, Any]:
     """What follows the team's size, where the user's ``given`` settings leave it open:
     ``screen`` and ``rollout_design`` "auto" resolved (so the saved settings say what ran),
-    ``pair_rows``, ``placebos_per_agent``, and on
+    ``pair_rows``, and on
     large teams :data:`PAIR_LR_SCALE` times the pair critics' rate that ``config`` (the env's
     defaults and the user's) gives.  One copy of the env is built only where one is open."""
     screen = config.get("screen", DiscoverConfig.screen)
     design = config.get("rollout_design", DiscoverConfig.rollout_design)
-    if "auto" not in (screen, design) and {"pair_rows", "pair_lr", "placebos_per_agent"} <= set(given):
+    if "auto" not in (screen, design) and {"pair_rows", "pair_lr"} <= set(given):
         return {}
     if not isinstance(env, str) or not isinstance(env_args, dict):  # validate() names the bad setting
-        return {
-            "screen": "none",
-            "rollout_design": "one",
-            "pair_rows": config.get("pair_rows", 0),
-            "placebos_per_agent": config.get("placebos_per_agent", 2),
-        }
+        return {"screen": "none", "rollout_design": "one", "pair_rows": config.get("pair_rows", 0)}
     probe = make_env(env, num_envs=1, **env_args)
-    N = probe.n_agents
-    large = N > SCREEN_ABOVE
+    large = probe.n_agents > SCREEN_ABOVE
     filled: dict[str, Any] = {}
-    if "placebos_per_agent" not in config:
-        filled["placebos_per_agent"] = max(1, min(N - 1, max(2, -(-PLACEBOS_IN_ALL // N))))
     if screen == "auto":
         filled["screen"] = "rollout" if large and probe.copy_state is not None else "none"
     if design == "auto":

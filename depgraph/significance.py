@@ -29,19 +29,17 @@ envs: xi_ij over the variance of agent i's return in the same rollouts.
 
 The critic modes (``depgraph.critic_mode``) train placebo critics beside the pair
 critics: the same network, data, targets and updates, for agent i and a ghost of an
-agent j, j as it was in another episode of the replay (``ghosts``: one fixed partner per
-episode, or another episode of each batch).  The ghost's history
+agent j, j as it was in another episode of the replay (``ghosts``: another episode of
+each batch, or one fixed partner per episode).  The ghost's history
 and actions hang together as a real j's do, so its critic picks up the fitting noise a
 pair critic of a j that does not affect i would, yet nothing it does reaches i: its xi
-is what noise gives.  A few placebos per agent (``placebos_per_agent``: the ghosts of
-the next agents after i, two on large teams, more on small ones so that there are about
-24 in all) are pooled (:func:`placebo_evidence`): log xi of row i's
+is what noise gives.  A few placebos per agent (``placebos_per_agent``, 2: the ghosts of
+the next agents after i) are pooled (:func:`placebo_evidence`): log xi of row i's
 placebos scatter about a level of their own (agents' values move on different scales)
 with a spread common to all rows; a pair is tested by how far its log xi stands above
 its row's placebo level in units of that spread (Student's t, the spread estimated from
 the placebos alone), Holm over the pairs.  N(N-1) placebos, one per pair, would double
-the critics' work; P per agent cost 1 + P / (N - 1) of it, and P = 2 on 12 agents (24
-placebos, 12 degrees of freedom) 1.18x.
+the critics' work; 2N give the test what it needs at 1 + 2 / (N - 1) of it.
 """
 
 from __future__ import annotations

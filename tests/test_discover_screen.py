@@ -47,17 +47,6 @@ def test_teams_above_twelve_are_screened_by_rollouts_and_smaller_ones_keep_every
     )
 
 
-def test_small_teams_get_more_placebos_per_agent_up_to_one_per_pair_and_a_given_count_wins():
-    def per_agent(n, **given):
-        config = discover_config({"env": "multi_cartpole", "env_args": {"n_agents": n}, **given})
-        return config.placebos_per_agent
-
-    # about 24 in all, never fewer than 2 per agent nor more than one per pair
-    assert [per_agent(n) for n in (2, 3, 4, 6, 8, 12, 48)] == [1, 2, 3, 4, 3, 2, 2]
-    assert per_agent(6, placebos_per_agent=2) == 2
-    assert discover_config({"env": "multi_cartpole"}).ghosts == "fixed"
-
-
 @pytest.mark.parametrize(
     ("env", "extra", "message"),
     [
