@@ -36,8 +36,16 @@ CASES = {  # per mode: (label, env arguments of `locfac discover`)
         # what a user's 4-agent env gets: the general defaults' replay (4 updates per batch)
         (
             "multi_cartpole, 4 carts, 40k steps at 4 updates per batch",
-            ["--env", "multi_cartpole", "--env-arg", "n_agents=4", "--steps", "40000"]
-            + ["--set", "updates_per_iteration=4"],
+            [
+                "--env",
+                "multi_cartpole",
+                "--env-arg",
+                "n_agents=4",
+                "--steps",
+                "40000",
+                "--set",
+                "updates_per_iteration=4",
+            ],
         ),
     ),
 }
