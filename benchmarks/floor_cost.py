@@ -6,7 +6,7 @@ figure is the median over ``--repeats`` of discovery's own wall time (``wall_s``
 discovery.json, no interpreter start-up).
 
     python -m benchmarks.floor_cost [--mode rollout] [--baseline-rev e867cd6] [--repeats 5]
-    python -m benchmarks.floor_cost --mode batched --repeats 3 [--case "40k steps"]
+    python -m benchmarks.floor_cost --mode batched --repeats 3 [--case "12 agents"]
 """
 
 from __future__ import annotations
@@ -47,6 +47,10 @@ CASES = {  # per mode: (label, env arguments of `locfac discover`)
                 "updates_per_iteration=4",
             ],
         ),
+        # from 12 agents on a rollout screen leaves the critics about 2N pairs, as many as
+        # the placebos
+        ("hallway, 12 agents", ["--env", "hallway"]),
+        ("multi_cartpole, 12 carts", ["--env", "multi_cartpole", "--env-arg", "n_agents=12"]),
     ),
 }
 

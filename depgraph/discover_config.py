@@ -28,9 +28,14 @@ PAIR_POLICIES = ("greedy", "uniform")
 GHOSTS = ("batch", "fixed")  # where a placebo's ghost comes from (``depgraph.critic_mode``)
 # Which pairs the critic modes train a critic for: every ordered pair ("none"), or those a
 # screen by counterfactual rollouts leaves standing ("rollout", for envs whose copies can
-# be saved and restored); "auto" screens teams above SCREEN_ABOVE agents where the env can
-# copy itself.  N(N-1) critics cost quadratically: 156 at 12 carts took about 45 minutes.
+# be saved and restored); "auto" screens teams of SCREEN_FROM agents or more where the env
+# can copy itself.  N(N-1) critics cost quadratically: 156 at 12 carts took about 45
+# minutes, and their Holm family of 132 tests let a false pair through on one null seed of
+# five and left the hallway's weakest true pairs under the cut on two of five; screened,
+# the 12-cart null was 0 on 5 of 5 and the hallway exact on 5 of 5 (BENCHMARKS.md, "The
+# critic modes' floor").  SCREEN_ABOVE marks the large teams (the group design, fewer rows).
 SCREENS = ("auto", "none", "rollout")
+SCREEN_FROM = 12
 SCREEN_ABOVE = 12
 # Each pair-critic update's drawn steps on large teams (BENCHMARKS.md, "Critic discovery at
 # scale"): on 48 carts 512 took 258-302 s (f1 0.98 and 0.93 on seeds 0-1), 1,024 614 s
@@ -263,7 +268,8 @@ def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[s
     large = probe.n_agents > SCREEN_ABOVE
     filled: dict[str, Any] = {}
     if screen == "auto":
-        filled["screen"] = "rollout" if large and probe.copy_state is not None else "none"
+        screened = probe.n_agents >= SCREEN_FROM and probe.copy_state is not None
+        filled["screen"] = "rollout" if screened else "none"
     if design == "auto":
         rollout_mode = config.get("mode", DiscoverConfig.mode) == "rollout"
         filled["rollout_design"] = "group" if large and rollout_mode else "one"

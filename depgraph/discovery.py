@@ -12,7 +12,7 @@ once, ``depgraph.group_rollouts``).  Every mode measures a noise floor beside xi
 (``depgraph.significance``): the critic modes by placebo critics (``depgraph.critic_mode``),
 rollout mode by a repeated copy.  The settings live in ``depgraph.discover_config``.
 
-On teams above ``SCREEN_ABOVE`` agents the critic modes first screen the pairs by rollout
+On teams of ``SCREEN_FROM`` agents or more the critic modes first screen the pairs by rollout
 mode's test (``screen``) and train critics only for the pairs it leaves; the rest are
 reported as not measured, and the critics' test corrects for the pairs it made.
 

@@ -21,13 +21,16 @@ from studies.cli import main
 TINY = "pettingzoo/tests.fixtures.tiny_parallel"
 
 
-def test_teams_above_twelve_are_screened_by_rollouts_and_smaller_ones_keep_every_pair():
+def test_teams_of_twelve_or_more_are_screened_by_rollouts_and_smaller_ones_keep_every_pair():
     def chosen(**given):
         config = discover_config({"env": "multi_cartpole", **given})
         return config.screen, config.pair_rows
 
     assert chosen(env_args={"n_agents": 6}) == ("none", 0)
-    assert chosen(env_args={"n_agents": 12}) == ("none", 0)
+    assert chosen(env_args={"n_agents": 11}) == ("none", 0)
+    # from 12 the screen starts, and above 12 each update reads PAIR_ROWS drawn steps
+    assert chosen(env_args={"n_agents": 12}) == ("rollout", 0)
+    assert discover_config({"env": "hallway"}).screen == "rollout"  # the paper's 12 agents
     assert chosen(env_args={"n_agents": 13}) == ("rollout", PAIR_ROWS)
     assert chosen(env_args={"n_agents": 48}, screen="none") == ("none", PAIR_ROWS)
     assert chosen(env_args={"n_agents": 48}, pair_rows=0) == ("rollout", 0)
