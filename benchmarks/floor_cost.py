@@ -6,7 +6,7 @@ figure is the median over ``--repeats`` of discovery's own wall time (``wall_s``
 discovery.json, no interpreter start-up).
 
     python -m benchmarks.floor_cost [--mode rollout] [--baseline-rev e867cd6] [--repeats 5]
-    python -m benchmarks.floor_cost --mode batched --repeats 3 [--case "12 agents"]
+    python -m benchmarks.floor_cost --mode batched --repeats 3 [--case "12"]
 """
 
 from __future__ import annotations

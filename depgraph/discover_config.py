@@ -32,11 +32,12 @@ GHOSTS = ("batch", "fixed")  # where a placebo's ghost comes from (``depgraph.cr
 # can copy itself.  N(N-1) critics cost quadratically: 156 at 12 carts took about 45
 # minutes, and their Holm family of 132 tests let a false pair through on one null seed of
 # five and left the hallway's weakest true pairs under the cut on two of five; screened,
-# the 12-cart null was 0 on 5 of 5 and the hallway exact on 5 of 5 (BENCHMARKS.md, "The
-# critic modes' floor").  SCREEN_ABOVE marks the large teams (the group design, fewer rows).
+# the 12-cart null was 0 on 5 of 5 and every true hallway pair significant on 5 of 5
+# (BENCHMARKS.md, "The critic modes' floor").  Above LARGE_ABOVE agents a team is large:
+# the group design, fewer rows.
 SCREENS = ("auto", "none", "rollout")
 SCREEN_FROM = 12
-SCREEN_ABOVE = 12
+LARGE_ABOVE = 12
 # Each pair-critic update's drawn steps on large teams (BENCHMARKS.md, "Critic discovery at
 # scale"): on 48 carts 512 took 258-302 s (f1 0.98 and 0.93 on seeds 0-1), 1,024 614 s
 # (f1 0.99 on seed 1); every step of a batch (about 2,000) costs 4x 512
@@ -47,7 +48,7 @@ PAIR_LR_SCALE = 3.0
 # How rollout mode intervenes: on one agent at a time ("one", ``depgraph.rollouts``: N
 # times the env steps of one agent's test) or on random groups at once ("group",
 # ``depgraph.group_rollouts``: every pair from the same copies); "auto" takes groups in
-# rollout mode above SCREEN_ABOVE agents, and one at a time for the critic modes' screen,
+# rollout mode above LARGE_ABOVE agents, and one at a time for the critic modes' screen,
 # whose cut was measured with it (BENCHMARKS.md, "Rollout discovery at 100 agents").
 ROLLOUT_DESIGNS = ("auto", "one", "group")
 LEARNER_EPSILON_FINISH = TrainConfig.__dataclass_fields__["epsilon_finish"].default
@@ -129,7 +130,7 @@ class DiscoverConfig:
     # loose, so that the critics, not the screen, decide which edges stand
     screen_p: float = 0.2
     # steps of each replay batch a pair-critic update reads, drawn at random (0: every step).
-    # Default 0 up to SCREEN_ABOVE agents, else PAIR_ROWS
+    # Default 0 up to LARGE_ABOVE agents, else PAIR_ROWS
     pair_rows: int
     # continuous actions: the values of a_i and of a_j sampled per state (uniform in the
     # bounds), in rollout mode and for the pair critics' xi and uniform targets alike.
@@ -265,7 +266,7 @@ def team_defaults(env: Any, env_args: Any, config: dict[str, Any], given: dict[s
     if not isinstance(env, str) or not isinstance(env_args, dict):  # validate() names the bad setting
         return {"screen": "none", "rollout_design": "one", "pair_rows": config.get("pair_rows", 0)}
     probe = make_env(env, num_envs=1, **env_args)
-    large = probe.n_agents > SCREEN_ABOVE
+    large = probe.n_agents > LARGE_ABOVE
     filled: dict[str, Any] = {}
     if screen == "auto":
         screened = probe.n_agents >= SCREEN_FROM and probe.copy_state is not None

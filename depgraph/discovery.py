@@ -7,7 +7,7 @@ as written: for each ordered pair, a fresh data-collecting run with its own inde
 learners and that one pair's critic, for the same number of env steps (and so the same
 number of updates per pair); it is kept for comparison.  ``rollout`` mode measures the
 same xi on the simulator itself, by counterfactual rollouts, with no critics to learn
-(``depgraph.rollouts``; above ``SCREEN_ABOVE`` agents by random groups of agents at
+(``depgraph.rollouts``; above ``LARGE_ABOVE`` agents by random groups of agents at
 once, ``depgraph.group_rollouts``).  Every mode measures a noise floor beside xi
 (``depgraph.significance``): the critic modes by placebo critics (``depgraph.critic_mode``),
 rollout mode by a repeated copy.  The settings live in ``depgraph.discover_config``.
