@@ -61,9 +61,11 @@ def test_two_groups_scoring_on_the_same_step_are_held_back():
     assert rewards.sum() == 0
     assert env.physics_state[0].tolist() == [1, 1, 1, 1, 1], "held groups stay where they were"
     assert not terminated[0]
+    assert env.last_held[0].tolist() == [True, True, False]
     # one group alone may then score
     _, _, rewards, *_ = env.step(act(TOWARDS, TOWARDS, STAY, STAY, STAY))
     assert rewards[0].tolist() == pytest.approx([0.5, 0.5, 0, 0, 0])
+    assert not env.last_held.any()
 
 
 def test_without_the_hold_back_rule_groups_arriving_together_all_score():
@@ -71,6 +73,7 @@ def test_without_the_hold_back_rule_groups_arriving_together_all_score():
     env.physics_state = torch.tensor([[1, 1, 1, 1, 2]])
     _, _, rewards, *_ = env.step(act(TOWARDS, TOWARDS, TOWARDS, TOWARDS, TOWARDS))
     assert rewards[0].tolist() == pytest.approx([0.5, 0.5, 0.5, 0.5, 0])
+    assert not env.last_held.any()
 
 
 def test_one_agent_groups_without_the_hold_back_rule_have_an_empty_true_graph():

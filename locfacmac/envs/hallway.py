@@ -202,6 +202,10 @@ class Hallway(VecEnv):
         self._pos = torch.ones(num_envs, N, device=dev)  # [B, N] float positions, 0 = goal
         self.group_status = torch.zeros(num_envs, G, dtype=torch.long, device=dev)  # [B, G]
         self.agent_active = torch.ones(num_envs, N, device=dev)  # [B, N] 1.0 while its group plays
+        # [B, G]: the groups the hold-back rule stopped on the last step, kept for diagnosis
+        # (benchmarks/hallway_greedy.py) because nothing in the rewards tells it from a group
+        # that never tried
+        self.last_held = torch.zeros(num_envs, G, dtype=torch.bool, device=dev)
         # Flat offsets of each (copy, agent) row in an observation buffer [B * N * obs_dim].
         self._row_offsets = torch.arange(num_envs * N, device=dev) * self.obs_dim
 
@@ -242,6 +246,7 @@ class Hallway(VecEnv):
         partial = (arrived > 0) & ~complete
         held = complete & (complete.sum(-1, keepdim=True) >= 2) & self.config.hold_back
         scored = complete & ~held
+        self.last_held = held
         if bool(held.any()):
             back = held.float() @ self.membership  # [B, N] 1 for members of held groups
             proposed = proposed + back * (pos - proposed)
