@@ -9,7 +9,14 @@ N_kappa(J) has exactly zero influence on Q_J.  ``kind="sum"`` (VDN) adds the blo
 inputs instead; with singleton blocks and kappa = 0 that is IQL's identity.
 ``kind="nonmonotonic"`` is the same hypernetwork mixer with signed weights, FACMAC's
 option for its critic: there the actors, not an argmax over Q_J, choose the actions, so
-nothing needs dQ_J/dQ_i >= 0 (the value learners refuse it).
+nothing needs dQ_J/dQ_i >= 0 (the value learners refuse it).  ``kind="within_blocks"``
+signs only the weights of a block's own members, and only in a block of two or more:
+Q_J stays monotonic in a singleton's own value and in every value from outside the block,
+so singletons get the monotonic mixer and a block whose neighbourhood is itself the
+signed one, bit for bit.  Coordination inside a group needs the sign (the 2 x 2
+hallway's members score only when they arrive together); a one-input mixer has nothing to
+coordinate, and signed ones cost discrete VMAS navigation most of its return
+(BENCHMARKS.md, "The recipe on the built-in envs").
 
 What the hypernetworks read (``reads``): the global state s, as the paper writes F_J, or
 ``"neighbourhood"``: the observations of N_kappa(J) side by side, padded with zeros like
@@ -28,8 +35,10 @@ from torch import Tensor, nn
 
 from locfacmac.networks import GroupedLinear
 
-MIXER_KINDS = ("qmix", "nonmonotonic", "sum")
+MIXER_KINDS = ("qmix", "nonmonotonic", "within_blocks", "sum")
 MIXER_READS = ("state", "neighbourhood")
+# the value of the config's monotonic_mixer that picks within_blocks
+OUTSIDE_BLOCKS = "outside_blocks"
 
 
 def neighbourhood_index(neighbourhoods: Sequence[Sequence[int]], n_agents: int) -> Tensor:
@@ -57,10 +66,26 @@ def gather_block_features(features: Tensor, index: Tensor) -> Tensor:
     return padded.index_select(1, index.flatten()).view(R, K, M * D).transpose(0, 1)
 
 
+def signed_slots(
+    blocks: Sequence[Sequence[int]], neighbourhoods: Sequence[Sequence[int]], width: int
+) -> tuple[Tensor, Tensor]:
+    """``within_blocks``'s signs: ``first [K, M]``, the neighbourhood slots that hold a member
+    of a block of two or more, and ``second [K]``, the blocks whose every slot does (a
+    second-layer weight reaches every input, so it is signed only there)."""
+    first = torch.zeros(len(neighbourhoods), width, dtype=torch.bool, device="cpu")
+    second = torch.zeros(len(neighbourhoods), dtype=torch.bool, device="cpu")
+    for k, (members, around) in enumerate(zip(blocks, neighbourhoods, strict=True)):
+        if len(members) >= 2:
+            first[k, : len(around)] = torch.tensor([i in members for i in around], device="cpu")
+            second[k] = set(around) <= set(members)
+    return first, second
+
+
 class BlockMixers(nn.Module):
-    """K monotonic mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``;
+    """K block mixers over padded kappa-hop neighbourhoods: ``(Q_i [..., N], s [..., S]) -> Q_J [..., K]``;
     with ``reads="neighbourhood"`` the second input is the agents' observations ``[..., N, D]``
-    and ``state_dim`` is D."""
+    and ``state_dim`` is D.  ``blocks`` (the members of each, in the neighbourhoods' order) is
+    what ``kind="within_blocks"`` signs."""
 
     def __init__(
         self,
@@ -71,6 +96,7 @@ class BlockMixers(nn.Module):
         embed: int = 32,
         hyper_embed: int = 64,
         reads: str = "state",
+        blocks: Sequence[Sequence[int]] | None = None,
     ) -> None:
         super().__init__()
         if kind not in MIXER_KINDS:
@@ -79,12 +105,22 @@ class BlockMixers(nn.Module):
             raise ValueError(f"mixer reads must be one of {MIXER_READS}, got {reads!r}")
         index = neighbourhood_index(neighbourhoods, n_agents)
         self.register_buffer("index", index)  # [K, M]
+        first = second = None
+        if kind == "within_blocks":
+            if blocks is None:
+                raise ValueError("the within_blocks mixer needs the blocks")
+            first, second = signed_slots(blocks, neighbourhoods, index.shape[1])
+            # [K, 1, M, 1] and [K, 1, 1]: they broadcast over rows and embeddings
+            first, second = first[:, None, :, None], second[:, None, None]
+        # derived from the partition, so not saved: older checkpoints load as they were
+        self.register_buffer("signed_first", first, persistent=False)
+        self.register_buffer("signed_second", second, persistent=False)
         self.kind, self.reads = kind, reads
         K, M = index.shape
         self.blocks, self.width, self.embed = K, M, embed
         if reads == "neighbourhood":
             state_dim *= M
-        if kind in ("qmix", "nonmonotonic"):
+        if kind != "sum":
             # Hypernetworks Linear -> ReLU -> Linear of the state, one set per block.
             self.w1 = nn.ModuleList(
                 [GroupedLinear(K, state_dim, hyper_embed), GroupedLinear(K, hyper_embed, M * embed)]
@@ -95,9 +131,12 @@ class BlockMixers(nn.Module):
             self.b1 = GroupedLinear(K, state_dim, embed)
             self.v = nn.ModuleList([GroupedLinear(K, state_dim, embed), GroupedLinear(K, embed, 1)])
 
-    def mixing_weight(self, raw: Tensor) -> Tensor:
+    def mixing_weight(self, raw: Tensor, signed: Tensor | None = None) -> Tensor:
         """The hypernetworks' output as mixing weights: made non-negative for ``qmix``
-        (monotonic Q_J), left signed for ``nonmonotonic``."""
+        (monotonic Q_J), left signed for ``nonmonotonic``, and for ``within_blocks`` left
+        signed where ``signed`` (that layer's mask) says."""
+        if self.kind == "within_blocks":
+            return torch.where(signed, raw, raw.abs())
         return raw.abs() if self.kind == "qmix" else raw
 
     def forward(self, agent_q: Tensor, state: Tensor) -> Tensor:
@@ -118,8 +157,10 @@ class BlockMixers(nn.Module):
         # Q_J nor receive gradient.  A broadcast product, not einsum: einsum makes K*R
         # tiny matrix products of it.
         w1 = self.w1[1].grouped(torch.relu(read(self.w1[0]))).view(K, -1, M, E)  # [K, R, M, E]
-        hidden = F.elu((q[..., None] * self.mixing_weight(w1)).sum(-2) + read(self.b1))  # [K, R, E]
-        w2 = self.mixing_weight(self.w2[1].grouped(torch.relu(read(self.w2[0]))))  # [K, R, E]
+        w1 = self.mixing_weight(w1, self.signed_first)
+        hidden = F.elu((q[..., None] * w1).sum(-2) + read(self.b1))  # [K, R, E]
+        w2 = self.w2[1].grouped(torch.relu(read(self.w2[0])))
+        w2 = self.mixing_weight(w2, self.signed_second)  # [K, R, E]
         v = self.v[1].grouped(torch.relu(read(self.v[0]))).squeeze(-1)  # [K, R]
         out = (hidden * w2).sum(-1) + v  # [K, R]
         return out.transpose(0, 1).reshape(*lead, K)

@@ -28,6 +28,7 @@ checkpoints; :func:`train_config_from_dict` reads it back.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -48,7 +49,7 @@ from locfacmac.algorithms import FREE_PARTITION, algorithm
 from locfacmac.envs.registry import env_config, env_spec, has_continuous_actions, make_env
 from locfacmac.learners import CONTINUOUS_LEARNERS, learner_kind
 from locfacmac.learners.inputs import TIME_INPUTS
-from locfacmac.mixer import MIXER_READS
+from locfacmac.mixer import MIXER_READS, OUTSIDE_BLOCKS
 from locfacmac.networks import AGENT_NETS
 from locfacmac.run_logs import check_logger
 from partitioning.spec import GraphSpec, PartitionSpec
@@ -187,8 +188,10 @@ class TrainConfig:
     # time features of the step in the agents', critics' and mixers' inputs: none, fraction
     # (t / episode_limit), onehot or fraction_onehot (locfacmac.learners.inputs)
     time_input: str = "none"
-    # the actor-critic learner's critic mixers with signed weights (not monotonic in Q_i)
-    monotonic_mixer: bool = True
+    # the actor-critic learner's critic mixers: true (monotonic in every Q_i), false (signed
+    # weights) or "outside_blocks" (signed only within a block of two or more members:
+    # locfacmac.mixer's within_blocks)
+    monotonic_mixer: bool | str = True
     # what the block mixers' hypernetworks read: "state", the global state (the paper), or
     # "neighbourhood", the observations of N_kappa(J), whose cost per row stays linear in N
     # (locfacmac.mixer); the on-policy learners' values read what their algorithm says
@@ -324,16 +327,20 @@ class TrainConfig:
             )
         if not is_real(self.optimistic_weight) or not 0 < self.optimistic_weight <= 1:
             raise InvalidInput(f"{name}: optimistic_weight must be in (0, 1], got {self.optimistic_weight!r}")
-        if not self.monotonic_mixer and spec.learner == "value":
+        if not (isinstance(self.monotonic_mixer, bool) or self.monotonic_mixer == OUTSIDE_BLOCKS):
+            raise InvalidInput(
+                f'{name}: monotonic_mixer must be true, false or "{OUTSIDE_BLOCKS}", got {self.monotonic_mixer!r}'
+            )
+        if self.monotonic_mixer is not True and spec.learner == "value":
             raise InvalidInput(
                 f"{name}: {self.alg} acts by the argmax of its agents' Q-values, which needs a monotonic "
-                "mixer; monotonic_mixer=false is for facmac and locfacmac"
+                f"mixer; monotonic_mixer={json.dumps(self.monotonic_mixer)} is for facmac and locfacmac"
             )
         if self.mixer_reads not in MIXER_READS:
             raise InvalidInput(
                 f"{name}: mixer_reads must be one of {', '.join(MIXER_READS)}, got {self.mixer_reads!r}"
             )
-        for key in ("share_params", "agent_id", "critic_last_action", "monotonic_mixer"):
+        for key in ("share_params", "agent_id", "critic_last_action"):
             if not isinstance(getattr(self, key), bool):
                 raise InvalidInput(f"{name}: {key} must be true or false, got {getattr(self, key)!r}")
 

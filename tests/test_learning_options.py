@@ -87,11 +87,59 @@ def test_only_the_non_monotonic_mixer_can_lower_a_block_value_as_an_agent_value_
     assert (slopes["nonmonotonic"] < 0).any()
 
 
+def mixer_pair(hoods, blocks, kind, n=4, state_dim=5):
+    """A ``within_blocks`` mixer and a ``kind`` one with the same weights."""
+    torch.manual_seed(0)
+    signed = BlockMixers(hoods, n, state_dim, "within_blocks", blocks=blocks)
+    other = BlockMixers(hoods, n, state_dim, kind)
+    other.load_state_dict(signed.state_dict())
+    return signed, other
+
+
+def test_signing_within_blocks_is_the_monotonic_mixer_on_singletons_and_the_signed_one_on_closed_groups():
+    q, state = torch.randn(64, 4), torch.randn(64, 5)
+    signed, monotonic = mixer_pair([(0, 1), (1, 0, 2), (2, 1, 3), (3, 2)], [(0,), (1,), (2,), (3,)], "qmix")
+    assert torch.equal(signed(q, state), monotonic(q, state))
+    signed, nonmonotonic = mixer_pair([(0, 1), (2, 3)], [(0, 1), (2, 3)], "nonmonotonic")
+    assert torch.equal(signed(q, state), nonmonotonic(q, state))
+
+
+def test_signing_within_blocks_keeps_a_block_value_monotonic_in_the_values_from_outside_it():
+    torch.manual_seed(1)
+    mixer = BlockMixers([(0, 1, 2, 3)], 4, 5, "within_blocks", blocks=[(0, 1)])
+    q = torch.randn(512, 4, requires_grad=True)
+    mixer(q, torch.randn(512, 5)).sum().backward()
+    assert (q.grad[:, 2:] >= 0).all()  # agents 2 and 3 reach block (0, 1) only through kappa hops
+    assert (q.grad[:, :2] < 0).any()
+
+
+def first_update(**options):
+    run = build_run(small(alg="locfacmac", **options))
+    actor = AgentActor(run.learner.policy, run.learner.inputs)
+    actor.reset(run.env.num_envs)
+    run.buffer.insert(collect_episodes(run.env, lambda obs, s, t: actor(obs, 0.5, run.generator)))
+    return run.learner.update(run.buffer.sample(4, run.generator), run.generator)
+
+
+@pytest.mark.parametrize(("partition", "same_as"), [("groups", False), ("singletons", True)])
+def test_a_learner_signing_within_blocks_learns_as_the_mixer_its_partition_calls_for(partition, same_as):
+    within = first_update(monotonic_mixer="outside_blocks", partition=partition, kappa=1)
+    assert within == first_update(monotonic_mixer=same_as, partition=partition, kappa=1)
+
+
 def test_the_non_monotonic_mixer_is_for_the_actor_critic_learner_only():
     run = build_run(small(alg="locfacmac", monotonic_mixer=False))
     assert run.learner.mixer.kind == "nonmonotonic"
     with pytest.raises(InvalidInput, match="needs a monotonic mixer; monotonic_mixer=false is for facmac"):
         small(alg="qmix", monotonic_mixer=False)
+    assert (
+        build_run(small(alg="locfacmac", monotonic_mixer="outside_blocks")).learner.mixer.kind
+        == "within_blocks"
+    )
+    with pytest.raises(InvalidInput, match='monotonic_mixer="outside_blocks" is for facmac'):
+        small(alg="lomaq", monotonic_mixer="outside_blocks")
+    with pytest.raises(InvalidInput, match='monotonic_mixer must be true, false or "outside_blocks", got 1'):
+        small(alg="locfacmac", monotonic_mixer=1)
     with pytest.raises(InvalidInput, match=r"optimistic_weight must be in \(0, 1\]"):
         small(alg="qmix", optimistic_weight=0)
 

@@ -20,6 +20,7 @@ from locfacmac.learners.deterministic import DeterministicActorCriticLearner, De
 from locfacmac.learners.on_policy import OnPolicyConfig, OnPolicyLearner
 from locfacmac.learners.protocol import Learner
 from locfacmac.learners.value import ValueConfig, ValueLearner
+from locfacmac.mixer import OUTSIDE_BLOCKS
 
 
 @dataclass(frozen=True)
@@ -89,7 +90,9 @@ def build_learner(task: TaskSpec, config: Any) -> Learner:
     """The learner of ``config.alg`` (a ``TrainConfig``), built from the fields it reads."""
     spec = algorithm(config.alg)
     kind = learner_kind(CONTINUOUS_LEARNERS[spec.learner] if task.continuous else spec.learner)
-    mixer = "nonmonotonic" if spec.mixer == "qmix" and not config.monotonic_mixer else spec.mixer
+    mixer = spec.mixer
+    if spec.mixer == "qmix" and config.monotonic_mixer is not True:
+        mixer = "within_blocks" if config.monotonic_mixer == OUTSIDE_BLOCKS else "nonmonotonic"
     return kind.learner_class(task, config_from_fields(kind.config_class, config, mixer=mixer))
 
 

@@ -58,7 +58,7 @@ class LearnerConfig:
     """The settings every learner reads, taken by name from the run's ``TrainConfig``
     (``groundwork.configs.config_from_fields``); ``mixer`` comes from the algorithm."""
 
-    mixer: str  # "qmix" (monotonic hypernetwork mixer) or "sum"
+    mixer: str  # a locfacmac.mixer kind: "qmix" (monotonic hypernetwork mixer), "nonmonotonic", "within_blocks" or "sum"
     gamma: float
     td_lambda: float
     target_update_rate: float
@@ -91,6 +91,7 @@ def block_mixers(task: TaskSpec, inputs: InputSpec, config: LearnerConfig) -> Bl
         config.mixing_embed,
         config.hypernet_embed,
         config.mixer_reads,
+        task.blocks,
     )
 
 
