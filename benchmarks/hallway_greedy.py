@@ -22,17 +22,15 @@ import torch
 
 from locfacmac.acting import AgentActor
 from locfacmac.envs.hallway import ACTIVE, FAILED, SCORED, Hallway
-from locfacmac.evaluation import load_policy
+from locfacmac.evaluation import TrainedPolicy, load_policy
+from partitioning.partition import Partition
 
 
-def play(path: str, episodes: int, seed: int, epsilon: float, stuck: int) -> dict[str, float]:
-    policy = load_policy(path)
+def play(policy: TrainedPolicy, episodes: int, seed: int, epsilon: float, stuck: int) -> dict[str, float]:
     env = policy.make_env(episodes, seed)
     block_of = None
     if policy.config.exploration == "block":
-        block_of = torch.empty(env.n_agents, dtype=torch.long)
-        for b, members in enumerate(policy.task.blocks):
-            block_of[list(members)] = b
+        block_of = torch.tensor(Partition(policy.task.blocks, env.n_agents).block_of())
     actor = AgentActor(policy.actor.net, policy.actor.inputs, block_of=block_of)
     logits: list[torch.Tensor] = []
     hook = actor.net.register_forward_hook(lambda _m, _i, out: logits.append(out[0].detach()))
@@ -107,15 +105,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     print("| checkpoint | play | " + " | ".join(title for _, title in COLUMNS) + " |")
     print("|---|---|" + "---:|" * len(COLUMNS))
-    for path in args.checkpoints:
-        config = load_policy(path).config
-        if config.env != Hallway.name:
-            print(f"hallway_greedy: {path} was trained on {config.env!r}, not the hallway", file=sys.stderr)
+    policies = {path: load_policy(path) for path in args.checkpoints}
+    for path, policy in policies.items():
+        if policy.config.env != Hallway.name:
+            print(
+                f"hallway_greedy: {path} was trained on {policy.config.env!r}, not the hallway",
+                file=sys.stderr,
+            )
             return 2
-    for path in args.checkpoints:
-        finish = load_policy(path).config.epsilon_finish
+    for path, policy in policies.items():
+        finish = policy.config.epsilon_finish
         for name, epsilon in (("greedy", 0.0), (f"epsilon {finish:g}", finish)):
-            row = play(path, args.episodes, args.seed, epsilon, args.stuck)
+            row = play(policy, args.episodes, args.seed, epsilon, args.stuck)
             cells = " | ".join(f"{row[key]:.3g}" for key, _ in COLUMNS)
             print(f"| {path} | {name} | {cells} |", flush=True)
     return 0

@@ -29,7 +29,7 @@ def test_a_held_pair_of_greedy_groups_is_counted_as_stuck(checkpoint, monkeypatc
         return torch.ones(obs.shape[:2], dtype=torch.long)
 
     monkeypatch.setattr(hallway_greedy.AgentActor, "__call__", walk)
-    row = hallway_greedy.play(str(checkpoint), 64, 0, 0.0, stuck=5)
+    row = hallway_greedy.play(hallway_greedy.load_policy(checkpoint), 64, 0, 0.0, stuck=5)
     # chain 2: a group arrives whole on step 0 (both start at 1) or on step 1 (both at 2)
     assert row["failed"] + row["scored"] + row["unfinished"] == pytest.approx(2.0)
     assert row["stuck"] == row["same_step"] > 0
