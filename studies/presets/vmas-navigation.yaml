@@ -20,6 +20,7 @@ partitions:
 algorithms: [locfacmac, lomaq, facmac, qmix, locppo, mappo, ippo]
 seeds: [0, 1, 2]
 steps: 200000
-train: {threads: 1, num_envs: 32, batch_size: 32, updates_per_iteration: 4,
-        epsilon_anneal_steps: 20000}
+# How to learn is the recipe's (profile=recipe), not set here; only the number of copies
+# suits the simulator.
+train: {threads: 1, num_envs: 32}
 evaluation: {episodes: 64}
