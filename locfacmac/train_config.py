@@ -75,6 +75,8 @@ PROFILES = ("recipe", "tuned", "paper")
 # the 2 x 2 hallway needs them: with monotonic ones its tuned profile stays at "everyone
 # walks" on 5 of 5 seeds (BENCHMARKS.md, "The recipe on the built-in envs").  An env's
 # own train_defaults still set what belongs to the task (its episode limit, its copies).
+# Each learner's recipe_defaults add what is its own: the actor-critics' soft target rate
+# of 0.05 (locfacmac.learners), the on-policy learner's loop.
 # A user who sets updates_per_iteration alone gets that loop (updates_per_kstep 0).
 RECIPE: dict[str, Any] = {
     "agent_net": "mlp",
@@ -96,24 +98,20 @@ RECIPE: dict[str, Any] = {
 # each of the N mixers), and the replay holds as many agent-steps as a 12-agent team's
 # (5,000 episodes of 100 carts would hold about 7.8 GB).  At 48 carts 16 pieces reached
 # 90% of the reference at 60k steps, where 64 had reached 72% at 125k in the same wall
-# time; at 100 carts training runs at 147 env steps/s against 23.  The soft target rate is
-# at most 0.05 there (the discrete actor-critic's is 0.5 otherwise): at 0.5 bcn 6 x 6 seed 0
-# peaked at 56% of the reference in 500k steps and 48 carts seed 2 diverged, at 0.05 both
-# met their goals on 3 of 3 seeds (80% by 80k steps, 90% by 450k).  Teams of 12 or fewer
-# keep RECIPE: on 6 carts 0.05 was slower (seed 0 at 89.5% for 300k steps).
+# time; at 100 carts training runs at 147 env steps/s against 23.  (The soft target rate
+# of 0.05 that these teams needed, where the discrete actor-critic's 0.5 left bcn 6 x 6 seed
+# 0 at 56% of the reference in 500k steps and 48 carts seed 2 diverged, is now the
+# recipe's at every size: locfacmac.learners' recipe_defaults.)
 RECIPE_TEAM = 12
 RECIPE_LEAST_PIECES = 8
-RECIPE_TEAM_TARGET_RATE = 0.05
 BUFFER_EPISODES = 5000  # the replay's size in episodes
 
 
-def recipe_for_team(n_agents: int, buffer_episodes: int, target_rate: float) -> dict[str, Any]:
-    """The recipe's settings that change with the team's size (none for 12 agents or fewer);
-    ``target_rate`` is the learner's own, kept where it is already slower (QMIX's 0.01)."""
+def recipe_for_team(n_agents: int, buffer_episodes: int) -> dict[str, Any]:
+    """The recipe's settings that change with the team's size (none for 12 agents or fewer)."""
     if n_agents <= RECIPE_TEAM:
         return {}
     return {
-        "target_update_rate": min(target_rate, RECIPE_TEAM_TARGET_RATE),
         "batch_size": max(RECIPE_LEAST_PIECES, round(RECIPE["batch_size"] * RECIPE_TEAM / n_agents)),
         "mixer_reads": "neighbourhood",
         "buffer_episodes": max(RECIPE["batch_size"], round(buffer_episodes * RECIPE_TEAM / n_agents)),
@@ -438,9 +436,7 @@ def resolve_train_config(overrides: Mapping[str, Any]) -> TrainConfig:
             config["kappa"] = 0  # no graph to count hops on: a first `locfac train --env ENV` still runs
     if profile == "recipe" and config["chunk_len"] > 0:  # the replay learners' pieces, not PPO's rollouts
         probe = probe or make_env(given["env"], num_envs=1, **env_args)
-        team = recipe_for_team(
-            probe.n_agents, config.get("buffer_episodes", BUFFER_EPISODES), config["target_update_rate"]
-        )
+        team = recipe_for_team(probe.n_agents, config.get("buffer_episodes", BUFFER_EPISODES))
         config.update({k: v for k, v in team.items() if k not in given})
     config["partition"] = PartitionSpec.parse(partition)
     config["graph"] = GraphSpec.parse(given.get("graph"))

@@ -113,13 +113,17 @@ def test_a_large_team_keeps_the_users_pieces_and_the_other_profiles_own():
     assert (whole.batch_size, whole.mixer_reads) == (64, "state")
 
 
-def test_a_large_team_gets_a_slower_target_but_keeps_a_slower_learners_own():
-    carts = {"env": "multi_cartpole", "env_args": {"n_agents": 48}}
-    assert resolve_train_config(carts).target_update_rate == 0.05
-    assert resolve_train_config({**carts, "alg": "lomaq"}).target_update_rate == 0.01
-    assert resolve_train_config({**carts, "target_update_rate": 0.5}).target_update_rate == 0.5
-    assert resolve_train_config({**carts, "profile": "paper"}).target_update_rate == 0.5
-    assert resolve_train_config({"env": "hallway"}).target_update_rate == 0.5  # 12 agents
+def test_the_recipes_target_is_slow_at_every_size_and_keeps_a_slower_learners_own():
+    for n_agents in (6, 48):
+        carts = {"env": "multi_cartpole", "env_args": {"n_agents": n_agents}}
+        assert resolve_train_config(carts).target_update_rate == 0.05
+        assert resolve_train_config({**carts, "alg": "lomaq"}).target_update_rate == 0.01
+        assert resolve_train_config({**carts, "target_update_rate": 0.5}).target_update_rate == 0.5
+        for profile in ("paper", "tuned"):  # the paper's rate, which the tuned profiles kept
+            assert resolve_train_config({**carts, "profile": profile}).target_update_rate == 0.5
+    assert resolve_train_config({"env": "hallway"}).target_update_rate == 0.05
+    continuous = {"env": "multi_cartpole", "env_args": {"actions": "continuous"}}
+    assert resolve_train_config(continuous).target_update_rate == 0.05
 
 
 def test_the_users_settings_beat_every_profile():

@@ -142,7 +142,7 @@ def test_best_pt_holds_the_weights_of_the_best_greedy_test(tmp_path):
             "--steps",
             "1600",
             "--seed",
-            "1",
+            "0",
             "--num-envs",
             "8",
             "--quiet",

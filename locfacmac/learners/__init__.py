@@ -43,9 +43,16 @@ LEARNERS: dict[str, LearnerKind] = {
     "value": LearnerKind(ValueConfig, ValueLearner, {"target_update_rate": 0.01}),
     # The actors, not an argmax, choose the actions, so the critics' mixers need not be
     # monotonic; with time inputs the signed mixer is what first got above "everyone walks"
-    # on the 2 x 2 hallway (BENCHMARKS.md, "Learning").
+    # on the 2 x 2 hallway (BENCHMARKS.md, "Learning").  The recipe's target is slower than
+    # the paper's 0.5, as the deterministic learner's: on discrete VMAS navigation (seeds
+    # 0-2, 540 s) 0.5, 0.15 and 0.1 each let greedy tests fall from about 0.9 per agent to
+    # below random play on some seed, 0.05 on none (BENCHMARKS.md, "Learning out of the box").
     "actor_critic": LearnerKind(
-        ActorCriticConfig, ActorCriticLearner, {"target_update_rate": 0.5}, {"monotonic_mixer": False}
+        ActorCriticConfig,
+        ActorCriticLearner,
+        {"target_update_rate": 0.5},
+        {"monotonic_mixer": False},
+        {"target_update_rate": 0.05},
     ),
     # facmac and locfacmac where actions are continuous.  A slower target than the discrete
     # learner's: on 2 continuous carts (60k steps, seeds 0-2) rate 0.05 reached greedy
