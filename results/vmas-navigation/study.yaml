@@ -28,18 +28,17 @@ algorithms:
 - lomaq
 - facmac
 - qmix
+- locppo
+- mappo
+- ippo
 kappas:
 - 1
 seeds:
 - 0
-- 1
-steps: 20000
+steps: 100000
 train:
   threads: 1
   num_envs: 32
-  batch_size: 32
-  updates_per_iteration: 4
-  epsilon_anneal_steps: 20000
 settings:
   default: {}
 evaluation:
