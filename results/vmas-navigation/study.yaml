@@ -35,6 +35,7 @@ kappas:
 - 1
 seeds:
 - 0
+- 1
 steps: 100000
 train:
   threads: 1
