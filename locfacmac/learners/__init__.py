@@ -51,8 +51,8 @@ LEARNERS: dict[str, LearnerKind] = {
         ActorCriticConfig,
         ActorCriticLearner,
         {"target_update_rate": 0.5},
-        {"monotonic_mixer": False},
-        {"target_update_rate": 0.05},
+        tuned_defaults={"monotonic_mixer": False},
+        recipe_defaults={"target_update_rate": 0.05},
     ),
     # facmac and locfacmac where actions are continuous.  A slower target than the discrete
     # learner's: on 2 continuous carts (60k steps, seeds 0-2) rate 0.05 reached greedy
