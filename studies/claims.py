@@ -6,7 +6,7 @@
   return (``studies.results.HEADLINE``: the absolute metric, ``best.pt`` re-evaluated),
   with the probability of improvement and whether the two 95% bootstrap intervals are
   disjoint ("separated").  Three seeds rarely separate anything; the columns say so
-  rather than leaving it to the reader.
+  rather than leaving it to the reader, and one seed gives neither figure.
 - **More blocks is better** (the paper's Section V-D), for each partitioned algorithm with
   its one-block counterpart as the 1-block point (FACMAC is Loc-FACMAC over one block,
   QMIX is LOMAQ over one, MAPPO is Loc-PPO over one with the state's information): the best mean headline return at each number of blocks, and
@@ -47,11 +47,13 @@ def ordering(
         return None
     p = probability_of_improvement([scores(rows, env, a["variant"])], [scores(rows, env, b["variant"])])
     low, high, mean = f"{HEADLINE}_ci_low", f"{HEADLINE}_ci_high", f"{HEADLINE}_mean"
-    separated = a[low] > b[high] or b[low] > a[high]
-    evidence = (
-        f"{a['variant']} {fmt(a[mean])} against {b['variant']} {fmt(b[mean])}; "
-        f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}"
-    )
+    if min(a["seeds"], b["seeds"]) < 2:
+        # one seed's P(improvement) is a single comparison, 0, 0.5 or 1: not evidence
+        spread = "one seed on a side: no interval and no P(improvement)"
+    else:
+        separated = a[low] > b[high] or b[low] > a[high]
+        spread = f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}"
+    evidence = f"{a['variant']} {fmt(a[mean])} against {b['variant']} {fmt(b[mean])}; {spread}"
     return {
         "env": env,
         "claim": f"{NAMES[better]} > {NAMES[worse]}",

@@ -113,9 +113,9 @@ def draw_ablation(table: list[dict[str, Any]], path: Path, title: str) -> list[P
             continue
         x = [r["n_blocks"] for r in rows]
         y = np.array([r[f"{HEADLINE}_mean"] for r in rows])
-        err = np.array(
-            [[m - r[f"{HEADLINE}_ci_low"], r[f"{HEADLINE}_ci_high"] - m] for r, m in zip(rows, y)]
-        ).T
+        err = np.nan_to_num(  # a one-seed cell has no interval: a bare point
+            np.array([[m - r[f"{HEADLINE}_ci_low"], r[f"{HEADLINE}_ci_high"] - m] for r, m in zip(rows, y)]).T
+        )
         left.errorbar(x, y, yerr=err, fmt="o", color=colour(k), capsize=3, label=alg)
         right.errorbar([r["wall_s_mean"] for r in rows], y, yerr=err, fmt="o", color=colour(k), capsize=3)
         for r, xi, yi in zip(rows, [r["wall_s_mean"] for r in rows], y):
@@ -136,8 +136,14 @@ def steps_text(value: float) -> str:
     return "never" if value is None or math.isnan(value) else f"{value:,.0f}"
 
 
+def bounds(r: dict[str, Any], measure: str) -> str | None:
+    """``measure``'s 95% interval as text, None for a one-seed cell, which has none."""
+    low, high = r[f"{measure}_ci_low"], r[f"{measure}_ci_high"]
+    return None if np.isnan(low) else f"{fmt(low)} to {fmt(high)}"
+
+
 def interval(r: dict[str, Any], measure: str) -> str:
-    return f"{fmt(r[f'{measure}_mean'])} ({fmt(r[f'{measure}_ci_low'])} to {fmt(r[f'{measure}_ci_high'])})"
+    return f"{fmt(r[f'{measure}_mean'])} ({bounds(r, measure) or 'one seed: no interval'})"
 
 
 def final_table(table: list[dict[str, Any]]) -> list[str]:
@@ -185,10 +191,13 @@ def comparison_lines(found: list[dict[str, Any]]) -> tuple[list[str], list[str]]
         else:
             gain = f"{fmt(c['improvement_percent'])}%"
             phrase = f"{gain} over {c['baseline']}"
-        lines.append(
-            f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {fmt(c['probability_of_improvement'], 2)} "
-            f"({fmt(c['probability_of_improvement_low'], 2)} to {fmt(c['probability_of_improvement_high'], 2)}) |"
+        chance = (
+            "– (one seed on a side)"
+            if math.isnan(c["probability_of_improvement"])
+            else f"{fmt(c['probability_of_improvement'], 2)} ({fmt(c['probability_of_improvement_low'], 2)} "
+            f"to {fmt(c['probability_of_improvement_high'], 2)})"
         )
+        lines.append(f"| {c['baseline']} | {fmt(c['baseline_mean'])} | {gain} | {chance} |")
         said.append(phrase)
     return lines, said
 
@@ -296,10 +305,11 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims:
     if not finished:
         return f"No cell of {env} finished."
     best = max(finished, key=lambda r: r[f"{HEADLINE}_mean"])
+    ci = bounds(best, "absolute")
+    spread = f"95% CI {ci}, {best['seeds']} seeds" if ci else "one seed, no interval"
     text = (
         f"On {env} the best variant is **{best['variant']}** ({best['n_blocks']} blocks, mixer cost "
-        f"{best['mixer_cost']}): absolute greedy return {fmt(best['absolute_mean'])} "
-        f"(95% CI {fmt(best['absolute_ci_low'])} to {fmt(best['absolute_ci_high'])}, {best['seeds']} seeds; "
+        f"{best['mixer_cost']}): absolute greedy return {fmt(best['absolute_mean'])} ({spread}; "
         f"final {fmt(best['final_mean'])}), trained in {fmt(best['wall_s_mean'], 4)} s per cell."
     )
     ours = best_of(table, "locfacmac")

@@ -222,11 +222,12 @@ def scores(rows: list[dict[str, Any]], env: str, variant: str, measure: str = HE
 
 def summary(prefix: str, values: np.ndarray) -> dict[str, float]:
     """Mean, its 95% stratified-bootstrap interval, IQM and median of ``values``, named
-    ``{prefix}_mean`` and so on (NaN where there are none)."""
+    ``{prefix}_mean`` and so on (NaN where there are none; no interval from one value)."""
     values = values[np.isfinite(values)]
     if not len(values):
         return {f"{prefix}_{stat}": float("nan") for stat in STATS}
-    low, high = stratified_bootstrap([values], np.mean)
+    # one seed resamples to itself: a zero-width interval would read as certainty
+    low, high = stratified_bootstrap([values], np.mean) if len(values) > 1 else (float("nan"),) * 2
     return {
         f"{prefix}_mean": float(np.mean(values)),
         f"{prefix}_ci_low": low,
@@ -295,7 +296,8 @@ def best_of(table: list[dict[str, Any]], alg: str) -> dict[str, Any] | None:
 def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: str) -> list[dict[str, Any]]:
     """Loc-FACMAC's best variant on ``env`` against every other algorithm's best variant:
     the improvement of the mean headline return in percent (the paper's headline measure
-    was the final return) and the probability of improvement over seeds."""
+    was the final return) and the probability of improvement over seeds (NaN where a side
+    has one seed)."""
     table = [t for t in table if t["env"] == env]
     ours = best_of(table, "locfacmac")
     if ours is None:
@@ -305,6 +307,10 @@ def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: st
         base = best_of(table, alg) if alg != "locfacmac" else None
         if base is not None:
             mine, theirs = scores(rows, env, ours["variant"]), scores(rows, env, base["variant"])
+            # one seed's P(improvement) is a single comparison (0, 0.5 or 1): none is given
+            paired, nan = min(len(mine), len(theirs)) > 1, float("nan")
+            chance = probability_of_improvement([mine], [theirs]) if paired else nan
+            band = probability_of_improvement_interval([mine], [theirs]) if paired else (nan, nan)
             found.append(
                 {
                     "env": env,
@@ -315,13 +321,9 @@ def comparisons(rows: list[dict[str, Any]], table: list[dict[str, Any]], env: st
                     "improvement_percent": improvement_percent(
                         ours[f"{HEADLINE}_mean"], base[f"{HEADLINE}_mean"]
                     ),
-                    "probability_of_improvement": probability_of_improvement([mine], [theirs]),
-                    **dict(
-                        zip(
-                            ("probability_of_improvement_low", "probability_of_improvement_high"),
-                            probability_of_improvement_interval([mine], [theirs]),
-                        )
-                    ),
+                    "probability_of_improvement": chance,
+                    "probability_of_improvement_low": band[0],
+                    "probability_of_improvement_high": band[1],
                 }
             )
     return found

@@ -96,7 +96,10 @@ def test_a_tiny_study_writes_results_and_a_report_whose_images_exist(finished):
     assert "Loc-FACMAC against the baselines" in report
     compared = list(csv.DictReader((out / "comparisons.csv").open()))
     assert [(c["variant"], c["baseline"]) for c in compared] == [("locfacmac[top0]", "qmix")]
-    assert 0 <= float(compared[0]["probability_of_improvement"]) <= 1
+    # one seed a side: no probability of improvement, no intervals, and the report says so
+    assert compared[0]["probability_of_improvement"] == ""
+    assert "| qmix |" in report and "– (one seed on a side) |" in report
+    assert "one seed: no interval" in report and "one seed, no interval" in report
     for name in ("aggregates.csv", "comparisons.csv", "marl_eval.json", "cells.csv", "study.yaml"):
         assert (out / name).is_file()
     # neither FACMAC nor LOMAQ ran, and Loc-FACMAC has one block count: no claim can be checked

@@ -98,3 +98,12 @@ def test_loc_ppo_is_checked_against_mappo_beside_the_papers_claims():
     assert sorted(found) == ["Loc-PPO > MAPPO", "more blocks is better for Loc-PPO"]
     assert found["Loc-PPO > MAPPO"]["holds"] is True
     assert found["Loc-PPO > MAPPO"]["evidence"].startswith("locppo[pairs] 5 against mappo 1.5;")
+
+
+def test_one_seed_gives_no_interval_and_no_probability():
+    found = claims_of({("locfacmac", "pairs", 3): [6.0], ("facmac", "single", 1): [2.0]})
+    loc = found["Loc-FACMAC > FACMAC"]
+    assert loc["holds"] is True
+    assert loc["evidence"] == (
+        "locfacmac[pairs] 6 against facmac 2; one seed on a side: no interval and no P(improvement)"
+    )
