@@ -1,5 +1,5 @@
 # The paper's Hallway: 12 agents in 5 reward groups {0,1} {2,3} {4,5} {6,7,8} {9,10,11}
-# (the env's defaults), the tuned defaults and the paper's hyperparameters (`settings`), 5 seeds.
+# (the env's defaults), the recipe (the defaults) and the paper's hyperparameters (`settings`), 5 seeds.
 # Loc-FACMAC and LOMAQ over the top 2 discovered partitions and the env's groups,
 # against FACMAC and QMIX.  The paper does not state its step budget; 2M steps here.
 name: hallway

@@ -1,6 +1,6 @@
 # The paper's Coupled Multi-Cart-Pole: 6 carts on a line joined by springs, individual
 # rewards; the paper's partition is one cart per block (singletons), with 2-2-2 and 3-3
-# as alternatives (its Figure on cart-pole partitions).  The tuned defaults and the
+# as alternatives (its Figure on cart-pole partitions).  The recipe (the defaults) and the
 # paper's hyperparameters (`settings`), 5 seeds; the paper does not state its step budget, 500k here.
 name: multi_cartpole
 envs:
