@@ -7,12 +7,16 @@ written inline in its config (JSON), so a cell runs the same wherever it runs.
 Baselines whose algorithm fixes the partition (facmac, qmix: one block; iql:
 singletons) get one cell per seed, not one per partition and kappa.  Partitions found
 under several names (the top candidate is often the env's ``groups``) are one partition
-labelled with every name, ``top0=groups``.
+labelled with every name, ``top0=groups``.  A cell that would train exactly what an
+earlier cell of the same seed trains (Loc-PPO over singletons with no edge between them is
+IPPO; Loc-FACMAC over one block is FACMAC) is not trained again: its ``same_as`` names
+that cell, whose results it shares.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, replace
 from typing import Any
 
 import networkx as nx
@@ -38,6 +42,12 @@ class Cell:
     largest_neighbourhood: int
     config: TrainConfig
     setting: str = DEFAULT_SETTING  # the study's named train overrides this cell ran with
+    same_as: str | None = None  # the path of an earlier cell that trains the same run
+
+    @property
+    def trained_path(self) -> str:
+        """The folder holding this cell's run: its own, or that of the cell it repeats."""
+        return self.same_as or self.path
 
     @property
     def path(self) -> str:
@@ -62,6 +72,15 @@ def labelled_partitions(named: list[tuple[str, Partition]]) -> list[tuple[str, P
     return [("=".join(names), partition) for partition, names in merged.items()]
 
 
+def training_identity(config: TrainConfig, blocks: tuple[tuple[int, ...], ...], hoods: list) -> str:
+    """What decides a run: the learner and mixer its algorithm picks, the blocks and their
+    neighbourhoods (which the partition, graph and kappa only lead to), and every other field."""
+    spec = ALGORITHMS[config.alg]
+    plain = {k: v for k, v in config.to_dict().items() if k not in ("alg", "partition", "graph", "kappa")}
+    hoods = [sorted(h) for h in hoods]
+    return json.dumps([spec.learner, spec.mixer, blocks, hoods, plain], sort_keys=True, default=str)
+
+
 def env_cells(
     study: StudyConfig, entry: EnvEntry, env: VecEnv, candidates: list[Partition], graph: nx.Graph | None
 ) -> list[Cell]:
@@ -71,7 +90,8 @@ def env_cells(
     named += [(label, resolve_partition(spec, env)) for label, spec in study.partitions.references]
     choices = labelled_partitions(named)
     graph_spec = GraphSpec.of(graph) if graph is not None else GraphSpec()
-    cells = []
+    cells: list[Cell] = []
+    trained: dict[str, str] = {}  # each run's identity: the first cell that trains it
     for alg in study.algorithms:
         spec = ALGORITHMS[alg]
         if spec.partition is not None:
@@ -99,18 +119,20 @@ def env_cells(
                         "seed": seed,
                         "steps": entry.steps or study.steps,
                     }
-                    cells.append(
-                        Cell(
-                            entry.key,
-                            alg,
-                            label,
-                            kappa,
-                            seed,
-                            partition.blocks,
-                            sum(len(h) for h in hoods),
-                            max(len(h) for h in hoods),
-                            resolve_train_config(overrides),
-                            setting,
-                        )
+                    config = resolve_train_config(overrides)
+                    cell = Cell(
+                        entry.key,
+                        alg,
+                        label,
+                        kappa,
+                        seed,
+                        partition.blocks,
+                        sum(len(h) for h in hoods),
+                        max(len(h) for h in hoods),
+                        config,
+                        setting,
                     )
+                    identity = training_identity(config, partition.blocks, hoods)
+                    cells.append(replace(cell, same_as=trained[identity]) if identity in trained else cell)
+                    trained.setdefault(identity, cell.path)
     return cells

@@ -178,8 +178,11 @@ def study_in(
     prepare_study_dir(study, out)
     cells = plan_cells(study, out, show_progress)
     write_text(out / "cells.csv", cells_table(cells))
-    pending = [c for c in cells if not is_done(out / c.path)]
-    skipped = len(cells) - len(pending)
+    repeats = [c for c in cells if c.same_as is not None]
+    pending = [c for c in cells if c.same_as is None and not is_done(out / c.path)]
+    skipped = len(cells) - len(repeats) - len(pending)
+    for c in repeats:
+        print(f"{c.path} trains what {c.same_as} trains: it shares that cell's run", flush=True)
     for line in rerun_lines(out, pending):
         print(line, flush=True)
     failed = 0
@@ -237,7 +240,9 @@ def cells_table(cells: list[Cell]) -> str:
 
     buffer = StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["path", "env", "alg", "partition", "kappa", "setting", "seed", "steps", "blocks"])
+    writer.writerow(
+        ["path", "env", "alg", "partition", "kappa", "setting", "seed", "steps", "blocks", "same_as"]
+    )
     for c in cells:
         writer.writerow(
             [
@@ -250,6 +255,7 @@ def cells_table(cells: list[Cell]) -> str:
                 c.seed,
                 c.config.steps,
                 json.dumps([list(b) for b in c.blocks]),
+                c.same_as or "",
             ]
         )
     return buffer.getvalue()

@@ -48,8 +48,8 @@ def variant_curves(out: Path, cells: list[Cell], variant: str, steps: int) -> tu
     which starts at the first test (before it there is nothing to draw, not a flat line)."""
     found = []
     for cell in cells:
-        if cell.variant == variant and (read_result(out / cell.path) or {}).get("status") == "done":
-            t, y = read_curve(out / cell.path)
+        if cell.variant == variant and (read_result(out / cell.trained_path) or {}).get("status") == "done":
+            t, y = read_curve(out / cell.trained_path)
             if len(t):
                 found.append((t, y))
     grid = np.linspace(min((t[0] for t, _ in found), default=0), steps, POINTS)
@@ -324,6 +324,22 @@ def summary_text(env: str, table: list[dict[str, Any]], said: list[str], claims:
     return text
 
 
+def repeat_lines(cells: list[Cell]) -> list[str]:
+    """Which variants share another's runs, as trained once for both."""
+    by_path = {c.path: c for c in cells}
+    pairs = dict.fromkeys(
+        (c.env, c.variant, by_path[c.same_as].variant) for c in cells if c.same_as is not None
+    )
+    if not pairs:
+        return []
+    shared = "; ".join(f"on {env}, **{mine}** is **{theirs}**" for env, mine, theirs in pairs)
+    return [
+        f"Variants that train the same runs (the same learner, blocks and neighbourhoods) were "
+        f"trained once and share their cells: {shared}.",
+        "",
+    ]
+
+
 def write_report(
     out: Path, study: StudyConfig, cells: list[Cell], rows: list[dict[str, Any]], table: list[dict[str, Any]]
 ) -> Path:
@@ -343,6 +359,7 @@ def write_report(
         + (" The locality dividend's margins and trend: `scaling.csv`." if dividend else ""),
         "",
     ]
+    lines += repeat_lines(cells)
     every_claim = []
     for entry in study.envs:
         env_cells = [c for c in cells if c.env == entry.key]

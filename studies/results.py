@@ -140,8 +140,8 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
     """One row per cell, with the curve-based columns filled in."""
     rows, curves = [], {}
     for cell in cells:
-        result = read_result(out / cell.path) or {"status": "pending"}
-        t, y = read_curve(out / cell.path)
+        result = read_result(out / cell.trained_path) or {"status": "pending"}
+        t, y = read_curve(out / cell.trained_path)
         curves[cell.path] = (t, y)
         done = result["status"] == "done"
         wall = result.get("train_wall_s", float("nan"))
@@ -168,7 +168,7 @@ def collect_results(out: Path, cells: list[Cell]) -> list[dict[str, Any]]:
                 },
                 "absolute_fraction_of_reference": fraction(result, "absolute") if done else float("nan"),
                 **{
-                    f"wall_s_to_{pct}_reference": wall_to_reference(out / cell.path, pct / 100)
+                    f"wall_s_to_{pct}_reference": wall_to_reference(out / cell.trained_path, pct / 100)
                     for pct in (50, 90)
                 },
                 "best_test_return": float(y.max()) if len(y) else float("nan"),
@@ -345,8 +345,8 @@ def marl_eval(out: Path, cells: list[Cell], rows: list[dict[str, Any]]) -> dict[
     for cell, row in zip(cells, rows):
         if row["status"] != "done":
             continue
-        result = read_result(out / cell.path) or {}
-        t, y = read_curve(out / cell.path)
+        result = read_result(out / cell.trained_path) or {}
+        t, y = read_curve(out / cell.trained_path)
         run = {
             f"step_{k}": {"step_count": int(tk), "return": [float(yk)]}
             for k, (tk, yk) in enumerate(zip(t, y))

@@ -386,3 +386,42 @@ def test_a_worker_that_dies_fails_its_cell_and_the_others_run(tmp_path, monkeypa
     outcome = {c.alg: r for c, r in run_local(tmp_path, cells, episodes=4, eval_seed=0, workers=1, work=work)}
     assert outcome["qmix"]["status"] == "failed" and "worker process died" in outcome["qmix"]["error"]
     assert outcome["locfacmac"]["status"] == "done"
+
+
+REPEATS = dict(
+    TINY,
+    name="repeats",
+    discovery={"enabled": False},
+    partitions={"top": 0, "fixed": ["singletons", "single"]},
+    algorithms=["ippo", "locppo", "facmac", "locfacmac"],
+    kappas=[0],
+    steps=400,
+    train={**TINY["train"], "num_envs": 4},
+)
+
+
+def test_a_variant_that_trains_another_cells_run_shares_it_instead_of_training_it_again(tmp_path):
+    from locfacmac.train_config import train_config_from_dict
+    from locfacmac.training import train
+
+    summary = run_study(study_from_mapping(REPEATS), tmp_path, workers=2, show_progress=False)
+    cells = {r["path"]: r["same_as"] for r in csv.DictReader((tmp_path / "cells.csv").open())}
+    # Loc-PPO over singletons at kappa 0 is IPPO; Loc-FACMAC over one block is FACMAC
+    repeats = {path: same for path, same in cells.items() if same}
+    assert repeats == {
+        "h22/locppo/singletons/kappa0/seed0": "h22/ippo/singletons/kappa0/seed0",
+        "h22/locfacmac/single/kappa0/seed0": "h22/facmac/single/kappa0/seed0",
+    }
+    assert (summary.cells, summary.done) == (6, 6)
+    assert not any((tmp_path / path).exists() for path in repeats)
+    rows = {r["variant"]: r for r in csv.DictReader((tmp_path / "results.csv").open())}
+    assert rows["locppo[singletons, kappa 0]"]["absolute_return"] == rows["ippo"]["absolute_return"]
+    assert "on h22, **locppo[singletons, kappa 0]** is **ippo**" in (tmp_path / "report.md").read_text()
+    # the premise: the repeat, trained itself, logs exactly what the cell it shares logged
+    repeat = "h22/locppo/singletons/kappa0/seed0"
+    config = yaml.safe_load((tmp_path / repeats[repeat] / "config.yaml").read_text())
+    mine = dict(config, alg="locppo", partition="singletons", kappa=0)
+    train(train_config_from_dict(mine, tmp_path / "own"), tmp_path / "own", show_progress=False)
+    assert rows_without_timing(tmp_path / "own" / "metrics.csv") == rows_without_timing(
+        tmp_path / repeats[repeat] / "metrics.csv"
+    )
