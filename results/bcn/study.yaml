@@ -29,10 +29,11 @@ kappas:
 seeds:
 - 0
 - 1
-- 2
 steps: 100000
 train:
   threads: 1
+settings:
+  default: {}
 evaluation:
   episodes: 32
   seed: 12345
