@@ -132,7 +132,6 @@ def env_cells(
                         config,
                         setting,
                     )
-                    identity = training_identity(config, partition.blocks, hoods)
-                    cells.append(replace(cell, same_as=trained[identity]) if identity in trained else cell)
-                    trained.setdefault(identity, cell.path)
+                    first = trained.setdefault(training_identity(config, partition.blocks, hoods), cell.path)
+                    cells.append(cell if first == cell.path else replace(cell, same_as=first))
     return cells

@@ -45,12 +45,12 @@ def ordering(
     a, b = best_of(table, better), best_of(table, worse)
     if a is None or b is None:
         return None
-    p = probability_of_improvement([scores(rows, env, a["variant"])], [scores(rows, env, b["variant"])])
     low, high, mean = f"{HEADLINE}_ci_low", f"{HEADLINE}_ci_high", f"{HEADLINE}_mean"
     if min(a["seeds"], b["seeds"]) < 2:
         # one seed's P(improvement) is a single comparison, 0, 0.5 or 1: not evidence
         spread = "one seed on a side: no interval and no P(improvement)"
     else:
+        p = probability_of_improvement([scores(rows, env, a["variant"])], [scores(rows, env, b["variant"])])
         separated = a[low] > b[high] or b[low] > a[high]
         spread = f"P(improvement) {fmt(p, 2)}; 95% intervals {'separated' if separated else 'overlap'}"
     evidence = f"{a['variant']} {fmt(a[mean])} against {b['variant']} {fmt(b[mean])}; {spread}"

@@ -4,8 +4,8 @@
 # The recipe (the defaults), which has what bcn's tuned profile had, screened on seed 0 at
 # 40,000 steps (BENCHMARKS.md, "Continuous actions"): many updates on short pieces of a
 # feed-forward actor shared with agent ids, a faster critic, and monotonic critic mixers
-# (with signed ones neither learner rose above random play).  Discovery on the simulator (--mode rollout, sampled
-# actions) gives the kappa-1 hops.
+# (with signed ones neither learner rose above random play).  Discovery on the simulator
+# (--mode rollout, sampled actions) gives the kappa-1 hops.
 name: bcn-continuous
 envs:
   - name: bcn
