@@ -23,8 +23,9 @@ the box"):
     python -m benchmarks.peer_benchmarl --benchmarl-python /work/benchmarl-venv/bin/python \\
         --runs benchmarl:mappo locfac:continuous locfac:discrete --seeds 0 1 2 --out /tmp/peer
 
-``benchmarl:ALG`` is BenchMARL's ``ALG`` at its defaults (60 copies per worker);
-``locfac:ACTIONS`` is ``locfac train --env TASK`` at the default recipe with
+``benchmarl:ALG`` is BenchMARL's ``ALG`` at its defaults (60 copies per worker), in the
+actions it prefers; ``benchmarl:ALG:discrete`` sets its ``prefer_continuous_actions`` false
+(``benchmarl:ALG:continuous`` true); ``locfac:ACTIONS`` is ``locfac train --env TASK`` at the default recipe with
 continuous or discrete actions; ``--locfac-arg`` appends to every ``locfac train``
 (``--locfac-arg=--alg --locfac-arg=facmac``).
 """
@@ -89,14 +90,22 @@ class Outcome:
     points: list[tuple[int, float, float]]  # every test: env steps, wall time, return per agent
 
 
-def benchmarl_command(python: str, alg: str, task: str, seed: int, out: Path) -> list[str]:
-    return [
+def benchmarl_actions(alg: str) -> str:
+    """The actions BenchMARL's ``alg`` takes on VMAS at its defaults."""
+    return "continuous" if alg in BENCHMARL_CONTINUOUS else "discrete"
+
+
+def benchmarl_command(python: str, alg: str, actions: str, task: str, seed: int, out: Path) -> list[str]:
+    command = [
         python, "-m", "benchmarl.run", f"algorithm={alg}", f"task={task}", f"seed={seed}",
         "experiment.loggers=[csv]", "experiment.render=false",
         "experiment.on_policy_n_envs_per_worker=60", "experiment.off_policy_n_envs_per_worker=60",
         f"experiment.evaluation_interval={EVAL_EVERY}", "experiment.evaluation_episodes=32",
         "experiment.max_n_frames=100000000", f"experiment.save_folder={out}",
     ]  # fmt: skip
+    if actions != benchmarl_actions(alg):
+        command.append(f"experiment.prefer_continuous_actions={str(actions == 'continuous').lower()}")
+    return command
 
 
 def locfac_command(task: str, actions: str, seed: int, out: Path, extra: list[str]) -> list[str]:
@@ -167,16 +176,38 @@ def locfac_points(out: Path, task: Task) -> list[tuple[int, float, float]]:
 @dataclass(frozen=True)
 class Run:
     side: str  # "benchmarl" or "locfac"
-    what: str  # BenchMARL's algorithm, or locfac's actions
+    what: str  # BenchMARL's algorithm, or "locfac"
+    actions: str  # "continuous" or "discrete"
     seed: int
 
-    def job(self, args: argparse.Namespace) -> Job:
-        folder = args.out / f"{self.side}-{self.what}-seed{self.seed}"
-        if self.side == "benchmarl":
-            (folder / "out").mkdir(parents=True)  # BenchMARL wants its save folder to exist
-            argv = benchmarl_command(args.benchmarl_python, self.what, args.task, self.seed, folder / "out")
+    @classmethod
+    def parse(cls, kind: str, seed: int) -> Run:
+        """``benchmarl:ALG``, ``benchmarl:ALG:ACTIONS`` or ``locfac:ACTIONS``."""
+        parts = kind.split(":")
+        if parts[0] == "benchmarl" and len(parts) in (2, 3):
+            actions = parts[2] if len(parts) == 3 else benchmarl_actions(parts[1])
+            run = cls("benchmarl", parts[1], actions, seed)
+        elif parts[0] == "locfac" and len(parts) == 2:
+            run = cls("locfac", "locfac", parts[1], seed)
         else:
-            argv = locfac_command(args.task, self.what, self.seed, folder / "out", args.locfac_arg)
+            raise ValueError(f"a run is benchmarl:ALG[:ACTIONS] or locfac:ACTIONS, got {kind!r}")
+        if run.actions not in ("continuous", "discrete"):
+            raise ValueError(f"a run's actions are continuous or discrete, got {run.actions!r} in {kind!r}")
+        return run
+
+    def job(self, args: argparse.Namespace) -> Job:
+        if self.side == "benchmarl":
+            named = (
+                self.what if self.actions == benchmarl_actions(self.what) else f"{self.what}-{self.actions}"
+            )
+            folder = args.out / f"benchmarl-{named}-seed{self.seed}"
+            (folder / "out").mkdir(parents=True)  # BenchMARL wants its save folder to exist
+            argv = benchmarl_command(
+                args.benchmarl_python, self.what, self.actions, args.task, self.seed, folder / "out"
+            )
+        else:
+            folder = args.out / f"locfac-{self.actions}-seed{self.seed}"
+            argv = locfac_command(args.task, self.actions, self.seed, folder / "out", args.locfac_arg)
         return Job(folder.name, tuple(argv), folder)
 
 
@@ -215,7 +246,7 @@ def main() -> None:
         "--runs",
         nargs="+",
         default=["benchmarl:mappo", "locfac:continuous", "locfac:discrete"],
-        help="benchmarl:ALG or locfac:continuous / locfac:discrete, each run on every seed",
+        help="benchmarl:ALG[:ACTIONS] or locfac:continuous / locfac:discrete, each run on every seed",
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     parser.add_argument("--seconds", type=float, default=540.0)
@@ -227,25 +258,22 @@ def main() -> None:
     args = parser.parse_args()
     if args.target is None:
         args.target = TASKS[args.task].target
-    kinds = [kind.split(":") for kind in args.runs]
-    for kind in kinds:
-        if len(kind) != 2 or kind[0] not in ("benchmarl", "locfac"):
-            parser.error(f"a run is benchmarl:ALG or locfac:ACTIONS, got {':'.join(kind)!r}")
-        if kind[0] == "locfac" and kind[1] not in ("continuous", "discrete"):
-            parser.error(f"locfac's actions are continuous or discrete, got {kind[1]!r}")
+    try:
+        runs = [Run.parse(kind, seed) for seed in args.seeds for kind in args.runs]
+    except ValueError as error:
+        parser.error(str(error))
     args.out.mkdir(parents=True)
-    runs = [Run(side, what, seed) for seed in args.seeds for side, what in kinds]
     jobs = [run.job(args) for run in runs]
     run_queue(jobs, args.parallel, args.seconds)
     outcomes = []
     for run, job in zip(runs, jobs):
         out = job.folder / "out"
         if run.side == "benchmarl":
-            actions = "continuous" if run.what in BENCHMARL_CONTINUOUS else "discrete"
-            o = outcome("benchmarl", run.what, actions, run.seed, benchmarl_points(out), args.target)
+            o = outcome("benchmarl", run.what, run.actions, run.seed, benchmarl_points(out), args.target)
         else:
             alg = yaml.safe_load((out / "config.yaml").read_text())["alg"]
-            o = outcome("locfac", alg, run.what, run.seed, locfac_points(out, TASKS[args.task]), args.target)
+            points = locfac_points(out, TASKS[args.task])
+            o = outcome("locfac", alg, run.actions, run.seed, points, args.target)
         outcomes.append(o)
         print(show(o, args.target), flush=True)
     (args.out / "outcomes.json").write_text(json.dumps([asdict(o) for o in outcomes], indent=1))
