@@ -209,6 +209,9 @@ class TrainConfig:
     # clipped to target_noise_clip) on the target actors' actions; 0: off, as in FACMAC
     target_noise: float = 0.0
     target_noise_clip: float = 0.5
+    # the actor-critics' delayed policy updates (TD3): the actors and their targets step
+    # once per policy_delay critic steps; 1: on every update, as in FACMAC
+    policy_delay: int = 1
     # the on-policy learner (ippo, mappo, locppo; locfacmac.learners.on_policy): passes over
     # each rollout, minibatches per pass, the surrogate's ratio clip, the value loss's clip
     # (0: none), the entropy bonus, GAE's lambda and the Gaussian policies' initial log std
@@ -265,6 +268,7 @@ class TrainConfig:
             "batch_size",
             "ppo_epochs",
             "ppo_minibatches",
+            "policy_delay",
         ):
             positive_int(name, key, getattr(self, key))
         for key in ("chunk_len", "burn_in", "learn_start_episodes"):

@@ -30,6 +30,7 @@ CLI = [
     "--set", "batch_size=16", "--set", "log_interval=300", "--set", "checkpoint_interval=100",
     "--set", "test_episodes=4", "--set", "buffer_episodes=64", "--set", "chunk_len=0",
     "--set", 'agent_net="gru"', "--set", "share_params=false", "--set", "updates_per_iteration=4",
+    "--set", "policy_delay=3",  # a resumed run must step its actors on the same updates
 ]  # fmt: skip
 
 

@@ -1,5 +1,6 @@
 """The learners' options beyond the paper: time inputs, optimistic TD weighting, the
-actor-critic's non-monotonic mixer and exploration drawn per block."""
+actor-critic's non-monotonic mixer and delayed policy updates, and exploration drawn per
+block."""
 
 import pytest
 import torch
@@ -142,6 +143,31 @@ def test_the_non_monotonic_mixer_is_for_the_actor_critic_learner_only():
         small(alg="locfacmac", monotonic_mixer=1)
     with pytest.raises(InvalidInput, match=r"optimistic_weight must be in \(0, 1\]"):
         small(alg="qmix", optimistic_weight=0)
+
+
+def test_delayed_policy_updates_step_the_actors_and_their_targets_on_every_second_update_only():
+    run = build_run(small(alg="locfacmac", policy_delay=2))
+    learner = run.learner
+    actor = AgentActor(learner.policy, learner.inputs)
+    actor.reset(run.env.num_envs)
+    run.buffer.insert(collect_episodes(run.env, lambda obs, s, t: actor(obs, 0.5, run.generator)))
+    nets = {
+        "actor": learner.policy,
+        "target actor": learner.actors.targets["policy"],
+        "critic": learner.critic,
+    }
+    moved = []
+    for _ in range(4):
+        before = {name: [p.detach().clone() for p in net.parameters()] for name, net in nets.items()}
+        losses = learner.update(run.buffer.sample(4, run.generator), run.generator)
+        changed = {
+            name for name, net in nets.items()
+            if any(not torch.equal(b, p) for b, p in zip(before[name], net.parameters()))
+        }  # fmt: skip
+        moved.append((changed, "actor_loss" in losses))
+    assert moved == [({"critic"}, False), (set(nets), True)] * 2
+    with pytest.raises(InvalidInput, match="policy_delay must be a positive integer, got 0"):
+        small(alg="locfacmac", policy_delay=0)
 
 
 @pytest.mark.parametrize("alg", ["lomaq", "locfacmac"])

@@ -35,6 +35,7 @@ from locfacmac.learners.common import (
     loss_weights,
     membership,
     mixer_states,
+    optimiser_steps,
     straight_through_gumbel,
     td_targets,
     weighted_mean,
@@ -49,6 +50,7 @@ class ActorCriticConfig(LearnerConfig):
     critic_last_action: bool  # critics see the last action (and id) as the actors do
     gumbel_temperature: float
     actor_logit_reg: float  # FACMAC's penalty on the actor's squared logits (outputs, before any tanh)
+    policy_delay: int  # critic steps per actor step (TD3's delayed policy updates); 1: every update
 
 
 class ActorCriticLearner:
@@ -103,21 +105,23 @@ class ActorCriticLearner:
         critic_loss = self.critics.step(
             block_td_loss(q_blocks, targets, c.optimistic_weight, weights), "the critic loss"
         )
+        losses = {"critic_loss": critic_loss, "q_mean": float(q_blocks.detach().mean())}
+        self.critics.follow()
+        # The count is the critic optimiser's own, saved and restored with it, so a resumed
+        # run steps its actors on the same updates as an uninterrupted one.
+        if optimiser_steps(self.critics.optimiser) % c.policy_delay:
+            return losses  # the actors wait for a critic that has moved since their last step
 
         logits = agent_rows(self.policy, inputs, batch.input_lengths, steps.taken)  # [V, N, A]
         actions = self.actor_actions(logits, generator)
         objective = weighted_mean(
             self.mixer(self.critic(obs, actions), state).sum(-1), weights
         )  # E[sum_J Q_J]
-        actor_loss = self.actors.step(-objective + c.actor_logit_reg * (logits**2).mean(), "the actor loss")
-
+        losses["actor_loss"] = self.actors.step(
+            -objective + c.actor_logit_reg * (logits**2).mean(), "the actor loss"
+        )
         self.actors.follow()
-        self.critics.follow()
-        return {
-            "critic_loss": critic_loss,
-            "actor_loss": actor_loss,
-            "q_mean": float(q_blocks.detach().mean()),
-        }
+        return losses
 
     def taken_actions(self, actions: Tensor, dtype: torch.dtype) -> Tensor:
         """What the critics read of the actions in the batch, as the actors read their last

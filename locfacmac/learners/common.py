@@ -204,6 +204,12 @@ def make_optimiser(params: Iterable[nn.Parameter], kind: str, lr: float) -> torc
     return torch.optim.Adam(params, lr=lr)
 
 
+def optimiser_steps(optimiser: torch.optim.Optimizer) -> int:
+    """Steps ``optimiser`` has taken, by its own count (Adam's and RMSprop's ``step``)."""
+    counts = [int(state["step"]) for state in optimiser.state.values() if "step" in state]
+    return max(counts, default=0)
+
+
 def apply_gradients(
     loss: Tensor, name: str, optimiser: torch.optim.Optimizer, params: Sequence[nn.Parameter], clip: float
 ) -> float:
