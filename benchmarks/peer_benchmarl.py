@@ -25,8 +25,8 @@ the box"):
 
 ``benchmarl:ALG`` is BenchMARL's ``ALG`` at its defaults (60 copies per worker), in the
 actions it prefers; ``benchmarl:ALG:discrete`` sets its ``prefer_continuous_actions`` false
-(``benchmarl:ALG:continuous`` true); ``locfac:ACTIONS`` is ``locfac train --env TASK`` at the default recipe with
-continuous or discrete actions; ``--locfac-arg`` appends to every ``locfac train``
+(``benchmarl:ALG:continuous`` true); ``locfac:ACTIONS`` is ``locfac train --env TASK`` at
+the default recipe with continuous or discrete actions; ``--locfac-arg`` appends to every ``locfac train``
 (``--locfac-arg=--alg --locfac-arg=facmac``).
 """
 

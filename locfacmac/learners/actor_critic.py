@@ -109,7 +109,7 @@ class ActorCriticLearner:
         self.critics.follow()
         # The count is the critic optimiser's own, saved and restored with it, so a resumed
         # run steps its actors on the same updates as an uninterrupted one.
-        if optimiser_steps(self.critics.optimiser) % c.policy_delay:
+        if c.policy_delay > 1 and optimiser_steps(self.critics.optimiser) % c.policy_delay:
             return losses  # the actors wait for a critic that has moved since their last step
 
         logits = agent_rows(self.policy, inputs, batch.input_lengths, steps.taken)  # [V, N, A]
